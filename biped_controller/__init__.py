@@ -1,0 +1,1 @@
+"""Lower level: control law, plant simulation, bag tools, and the ``biped`` command line."""

@@ -1,0 +1,285 @@
+"""The planar five-link biped, written once as a CasADi model.
+
+Everything the planner, the plant and the controller need about the robot's mechanics is
+generated here from one symbolic definition (see ``docs/model.md``):
+
+* kinematics of the single-support chain rooted at the stance foot,
+* the equations of motion ``M(q) q'' + h(q, q') = B u`` (u on the four actuated joints),
+* energy, centre of mass, ground reaction force, angular momentum about a point,
+* the heel-strike map with joint impulses (the paper's Delta u, Eqs. 9-14, 33-36).
+
+Conventions (ROS): x forward, z up, gravity -z, every joint turns about +y. A positive
+rotation about +y tilts a link that points up (+z) forward (+x).
+
+``q`` are the five chain joint angles (rad), in :data:`CHAIN_JOINTS` order:
+``stance_ankle`` (passive, stance shank relative to the ground), ``stance_knee`` (thigh
+relative to shank), ``stance_hip`` (torso relative to stance thigh), ``swing_hip`` (swing
+thigh relative to torso, measured from hanging straight down), ``swing_knee`` (swing shank
+relative to swing thigh). All zero: stance leg and torso straight up, swing leg straight
+down. Knee forward (the human knee) means ``stance_knee <= 0`` and ``swing_knee >= 0``.
+
+``phi = A q`` are the absolute link pitches (rad about +y from the link's reference
+direction: up for links 1-3, down for links 4-5), paper's links 1..5.
+The extended coordinates ``qe = (p_x, p_z, q)`` add the stance-foot position; they are
+used for the impact, where the stance foot is not pinned.
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .params import ACTUATED_JOINTS, CHAIN_JOINTS, RobotParams, load_params
+
+__all__ = ["BipedModel", "ImpactResult", "CHAIN_JOINTS", "ACTUATED_JOINTS",
+           "ABS_FROM_REL", "REL_FROM_ABS", "RELABEL", "default_model"]
+
+#: phi = ABS_FROM_REL @ q (absolute link pitches from relative joint angles).
+ABS_FROM_REL = np.tril(np.ones((5, 5)))
+#: q = REL_FROM_ABS @ phi.
+REL_FROM_ABS = np.linalg.inv(ABS_FROM_REL)
+#: Leg relabelling at heel strike: q_new = RELABEL @ q_old (the new stance leg is the old
+#: swing leg). In absolute pitches it is the reversal phi' = (phi5, phi4, phi3, phi2, phi1).
+RELABEL = REL_FROM_ABS @ np.eye(5)[::-1] @ ABS_FROM_REL
+#: Actuation matrix: u (4, actuated joints) -> generalised forces on q (5).
+B_ACT = np.vstack([np.zeros((1, 4)), np.eye(4)])
+
+#: Names of the points returned by :meth:`BipedModel.points` (columns, x and z rows).
+POINT_NAMES = ("stance_foot", "stance_knee", "hip", "head", "swing_knee", "swing_foot")
+
+
+def _e(angle):
+    """Unit vector (x, z) of a link pitched by ``angle`` from straight up."""
+    return ca.vertcat(ca.sin(angle), ca.cos(angle))
+
+
+@dataclass(frozen=True)
+class ImpactResult:
+    """Outcome of a heel strike.
+
+    q, qd            state after the impact, already relabelled (new stance leg), pinned.
+    ground_impulse   impulse of the ground on the new stance foot [x, z] (N s).
+    trailing_foot_velocity  velocity of the old stance foot just after the impact [x, z] (m/s);
+                     a z-component >= 0 means it leaves (or rests on) the ground.
+    qde_plus         extended velocity (7) just after the impact, before relabelling.
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    ground_impulse: np.ndarray
+    trailing_foot_velocity: np.ndarray
+    qde_plus: np.ndarray
+
+
+class BipedModel:
+    """CasADi functions of the five-link biped for one parameter set.
+
+    Each attribute below is a :class:`casadi.Function` (SX), usable numerically or inside a
+    symbolic expression (planner, controller):
+
+    ``points(q) -> P (2x6)``, ``com(q) -> c (2)``, ``com_velocity(q, qd)``,
+    ``mass_matrix(q) (5x5)``, ``bias(q, qd) = h (5)``, ``inverse_dynamics(q, qd, qdd) (5)``,
+    ``forward_dynamics(q, qd, u) -> qdd``, ``energy(q, qd) -> [kinetic, potential]``,
+    ``ground_reaction(q, qd, qdd) -> F (2)`` (force of the ground on the stance foot),
+    ``angular_momentum(qe, qde, point) (1)``, ``mass_matrix_ext(qe) (7x7)``,
+    ``swing_foot_jacobian_ext(qe) (2x7)``, ``impact_map(q, qd, du) -> (q+, qd+, Lambda,
+    v_trailing, qde+)``, ``switch_impulses(q-, qd-, qd+) -> (Lambda, du, residual,
+    v_trailing)`` (the impact map solved for the impulses), ``rk4_step(q, qd, u, dt)``.
+    """
+
+    def __init__(self, params: RobotParams | None = None):
+        self.params = params if params is not None else load_params()
+        links = self.params.chain_links()
+        self.lengths = np.array([lk.length_m for lk in links])
+        self.masses = np.array([lk.mass_kg for lk in links])
+        self.inertias = np.array([lk.inertia_kgm2 for lk in links])
+        self.gravity = self.params.gravity_mps2
+        self.total_mass = float(self.masses.sum())
+        self.r_over_kt2 = np.array(self.params.r_over_kt2)
+        self.effort_limit = self.params.effort_limit_nm
+        self.velocity_limit = self.params.velocity_limit_radps
+        self._build()
+
+    # ------------------------------------------------------------------ kinematics
+    def _kinematics(self, qe, qde, qdde):
+        """Points, link CoMs and their accelerations for extended coordinates (SX).
+
+        Returns (points 2x6, coms [5 x (2,)], com_acc [5 x (2,)], phi, phid, phidd).
+        """
+        L = self.lengths
+        p, pd, pdd = qe[0:2], qde[0:2], qdde[0:2]
+        phi = ca.mtimes(ABS_FROM_REL, qe[2:7])
+        phid = ca.mtimes(ABS_FROM_REL, qde[2:7])
+        phidd = ca.mtimes(ABS_FROM_REL, qdde[2:7])
+        # d/dt e(phi) = phid e'(phi); d2/dt2 e = phidd e' - phid^2 e, e' = (cos, -sin)
+        e = [_e(phi[i]) for i in range(5)]
+        ep = [ca.vertcat(ca.cos(phi[i]), -ca.sin(phi[i])) for i in range(5)]
+        edd = [phidd[i] * ep[i] - phid[i] ** 2 * e[i] for i in range(5)]
+        sign = (1, 1, 1, -1, -1)       # links 4, 5 hang down from the hip
+        # joint points: ankle(=p), knee, hip, [torso tip], swing knee, swing foot
+        joint = [p]
+        joint_acc = [pdd]
+        for i in (0, 1):
+            joint.append(joint[-1] + L[i] * e[i])
+            joint_acc.append(joint_acc[-1] + L[i] * edd[i])
+        hip, hip_acc = joint[2], joint_acc[2]
+        head = hip + L[2] * e[2]
+        swing_knee = hip - L[3] * e[3]
+        swing_knee_acc = hip_acc - L[3] * edd[3]
+        swing_foot = swing_knee - L[4] * e[4]
+        # proximal (chain-parent side) joint of each link and its acceleration
+        prox = [joint[0], joint[1], hip, hip, swing_knee]
+        prox_acc = [joint_acc[0], joint_acc[1], hip_acc, hip_acc, swing_knee_acc]
+        coms = [prox[i] + sign[i] * 0.5 * L[i] * e[i] for i in range(5)]
+        com_acc = [prox_acc[i] + sign[i] * 0.5 * L[i] * edd[i] for i in range(5)]
+        points = ca.horzcat(p, joint[1], hip, head, swing_knee, swing_foot)
+        return points, coms, com_acc, prox, phi, phid, phidd
+
+    def _inverse_dynamics_ext(self, qe, qde, qdde):
+        """Generalised forces of the free chain (Newton-Euler, d'Alembert form).
+
+        tau_e[0:2]: the external force on the base point (the stance foot) = sum m (a - g);
+        tau_e[2+i]: the torque across joint i = moment about that joint of the effective
+        forces of the links beyond it, sum_j>=i (c_j - r_i) x m_j (a_j - g) + I_j phidd_j.
+        """
+        m, inertia, g = self.masses, self.inertias, self.gravity
+        points, coms, com_acc, prox, phi, phid, phidd = self._kinematics(qe, qde, qdde)
+        eff = [m[j] * (com_acc[j] + ca.vertcat(0, g)) for j in range(5)]  # m (a - g_vec)
+        cross = lambda r, f: r[1] * f[0] - r[0] * f[1]                     # (r x f)_y
+        force = sum(eff)
+        tau = []
+        for i in range(5):
+            tau.append(sum(cross(coms[j] - prox[i], eff[j]) + inertia[j] * phidd[j] for j in range(i, 5)))
+        return ca.vertcat(force, *tau)
+
+    def _build(self):
+        qe, qde, qdde = ca.SX.sym("qe", 7), ca.SX.sym("qde", 7), ca.SX.sym("qdde", 7)
+        m, inertia, g = self.masses, self.inertias, self.gravity
+        points, coms, _, _, phi, phid, _ = self._kinematics(qe, qde, qdde)
+        tau_e = self._inverse_dynamics_ext(qe, qde, qdde)
+        Me = ca.jacobian(tau_e, qdde)            # tau_e is linear in qdde
+        Me = 0.5 * (Me + Me.T)
+        com = sum(m[i] * coms[i] for i in range(5)) / self.total_mass
+        com_vel_e = ca.mtimes(ca.jacobian(com, qe), qde)
+        kinetic = 0.5 * ca.mtimes([qde.T, Me, qde])
+        potential = sum(m[i] * g * coms[i][1] for i in range(5))
+
+        # Angular momentum about a point P (about +y): sum (r-P) x m v + I phi'
+        P = ca.SX.sym("P", 2)
+        sigma = 0
+        for i in range(5):
+            r = coms[i] - P
+            v = ca.mtimes(ca.jacobian(coms[i], qe), qde)
+            sigma += m[i] * (r[1] * v[0] - r[0] * v[1]) + inertia[i] * phid[i]
+        self.angular_momentum = ca.Function("angular_momentum", [qe, qde, P], [sigma],
+                                            ["qe", "qde", "point"], ["sigma"])
+        self.mass_matrix_ext = ca.Function("mass_matrix_ext", [qe], [Me], ["qe"], ["M"])
+        jac_swing_ext = ca.jacobian(points[:, 5], qe)
+        self.swing_foot_jacobian_ext = ca.Function("swing_foot_jacobian_ext", [qe], [jac_swing_ext])
+        self.points_ext = ca.Function("points_ext", [qe], [points])
+        self.com_ext = ca.Function("com_ext", [qe], [com])
+
+        # Pinned single-support model: p = 0, p' = 0, p'' = 0
+        qs, qds, qdds = ca.SX.sym("q", 5), ca.SX.sym("qd", 5), ca.SX.sym("qdd", 5)
+        us = ca.SX.sym("u", 4)
+        zero2 = ca.SX.zeros(2, 1)
+        sub = lambda expr: ca.substitute([expr], [qe, qde, qdde],
+                                         [ca.vertcat(zero2, qs), ca.vertcat(zero2, qds),
+                                          ca.vertcat(zero2, qdds)])[0]
+        tau_pin = sub(tau_e)
+        M = sub(Me[2:, 2:])
+        h = ca.substitute(tau_pin[2:], qdds, ca.SX.zeros(5, 1))
+        self.mass_matrix = ca.Function("mass_matrix", [qs], [M], ["q"], ["M"])
+        self.bias = ca.Function("bias", [qs, qds], [h], ["q", "qd"], ["h"])
+        self.inverse_dynamics = ca.Function("inverse_dynamics", [qs, qds, qdds], [tau_pin[2:]],
+                                            ["q", "qd", "qdd"], ["tau"])
+        self.ground_reaction = ca.Function("ground_reaction", [qs, qds, qdds], [tau_pin[0:2]],
+                                           ["q", "qd", "qdd"], ["force"])
+        qdd_fd = ca.solve(M, ca.mtimes(B_ACT, us) - h)
+        self.forward_dynamics = ca.Function("forward_dynamics", [qs, qds, us], [qdd_fd],
+                                            ["q", "qd", "u"], ["qdd"])
+        self.points = ca.Function("points", [qs], [sub(points)], ["q"], ["P"])
+        self.com = ca.Function("com", [qs], [sub(com)], ["q"], ["com"])
+        self.com_velocity = ca.Function("com_velocity", [qs, qds], [sub(com_vel_e)])
+        self.energy = ca.Function("energy", [qs, qds], [ca.vertcat(sub(kinetic), sub(potential))],
+                                  ["q", "qd"], ["energy"])
+        swing_pos = sub(points[:, 5])
+        self.swing_foot_velocity = ca.Function(
+            "swing_foot_velocity", [qs, qds], [ca.mtimes(ca.jacobian(swing_pos, qs), qds)])
+        self.torso_com_jacobian = ca.Function("torso_com_jacobian", [qs],
+                                              [ca.jacobian(sub(coms[2]), qs)])
+
+        # Heel-strike map (impulse-momentum, Eqs. 9-13 with the joint impulses of Eqs. 33-36):
+        #   Me (qde+ - qde-) = E2^T Lambda + Be du,   E2 qde+ = 0 (new stance foot at rest)
+        du = ca.SX.sym("du", 4)
+        Me_pin = sub(Me)
+        E2 = sub(jac_swing_ext)
+        Be = ca.vertcat(ca.SX.zeros(2, 4), ca.DM(B_ACT))
+        qde_minus = ca.vertcat(0, 0, qds)
+        kkt = ca.blockcat([[Me_pin, -E2.T], [E2, ca.SX.zeros(2, 2)]])
+        rhs = ca.vertcat(ca.mtimes(Me_pin, qde_minus) + ca.mtimes(Be, du), ca.SX.zeros(2, 1))
+        sol = ca.solve(kkt, rhs)
+        qde_plus = sol[0:7]
+        lam = sol[7:9]
+        q_plus = ca.mtimes(ca.DM(RELABEL), qs)
+        qd_plus = ca.mtimes(ca.DM(RELABEL), qde_plus[2:7])
+        self.impact_map = ca.Function(
+            "impact_map", [qs, qds, du], [q_plus, qd_plus, lam, qde_plus[0:2], qde_plus],
+            ["q", "qd", "du"], ["q_plus", "qd_plus", "ground_impulse", "trailing_foot_velocity", "qde_plus"])
+
+        # The same equations solved the other way (the planner's Eqs. 14, 33-36): given the
+        # state before the strike and the velocities after it (new labels, pinned at the new
+        # stance foot), the impulses that produce them. Rows 0-1 give Lambda, rows 3-6 give du;
+        # row 2 (the old stance ankle, passive) is a consistency condition, equivalent to the
+        # conservation of angular momentum about the new stance foot: it must vanish.
+        qd_new = ca.SX.sym("qd_plus", 5)
+        v_trailing = ca.mtimes(ca.jacobian(swing_pos, qs), qds)   # expression in (q, qd)
+        q_new = ca.mtimes(ca.DM(RELABEL), qs)
+        v_trailing_new = ca.substitute([v_trailing], [qs, qds], [q_new, qd_new])[0]
+        qde_plus_req = ca.vertcat(v_trailing_new, ca.mtimes(ca.DM(RELABEL), qd_new))
+        gen_impulse = ca.mtimes(Me_pin, qde_plus_req - qde_minus)
+        lam_req = gen_impulse[0:2]
+        du_req = gen_impulse[3:7] - ca.mtimes(E2[:, 3:7].T, lam_req)
+        consistency = gen_impulse[2] - ca.mtimes(E2[:, 2].T, lam_req)
+        self.switch_impulses = ca.Function(
+            "switch_impulses", [qs, qds, qd_new], [lam_req, du_req, consistency, v_trailing_new],
+            ["q_minus", "qd_minus", "qd_plus"],
+            ["ground_impulse", "du", "momentum_residual", "trailing_foot_velocity"])
+
+        # One classical Runge-Kutta step of the pinned dynamics (torques held)
+        dt = ca.SX.sym("dt")
+        f = lambda qq, vv: self.forward_dynamics(qq, vv, us)
+        k1q, k1v = qds, f(qs, qds)
+        k2q, k2v = qds + 0.5 * dt * k1v, f(qs + 0.5 * dt * k1q, qds + 0.5 * dt * k1v)
+        k3q, k3v = qds + 0.5 * dt * k2v, f(qs + 0.5 * dt * k2q, qds + 0.5 * dt * k2v)
+        k4q, k4v = qds + dt * k3v, f(qs + dt * k3q, qds + dt * k3v)
+        q_next = qs + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        qd_next = qds + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        self.rk4_step = ca.Function("rk4_step", [qs, qds, us, dt], [q_next, qd_next],
+                                    ["q", "qd", "u", "dt"], ["q_next", "qd_next"])
+
+    # ------------------------------------------------------------------ numeric helpers
+    def impact(self, q, qd, du=None) -> ImpactResult:
+        """Heel strike at state (q, qd) with joint impulses du (4, N m s; None = passive)."""
+        du = np.zeros(4) if du is None else np.asarray(du, float)
+        qp, qdp, lam, vtr, qdep = self.impact_map(np.asarray(q, float), np.asarray(qd, float), du)
+        return ImpactResult(q=_vec(qp), qd=_vec(qdp), ground_impulse=_vec(lam),
+                            trailing_foot_velocity=_vec(vtr), qde_plus=_vec(qdep))
+
+    def total_energy(self, q, qd) -> float:
+        return float(np.sum(_vec(self.energy(q, qd))))
+
+    def point(self, q, name: str) -> np.ndarray:
+        return _vec(self.points(q)[:, POINT_NAMES.index(name)])
+
+
+def _vec(x) -> np.ndarray:
+    return np.asarray(x, dtype=float).reshape(-1)
+
+
+@functools.lru_cache(maxsize=4)
+def default_model() -> BipedModel:
+    """The nominal model of Table 1 (built once per process)."""
+    return BipedModel()

@@ -1,0 +1,168 @@
+"""Physical parameters of the five-link biped (Table 1 of Tsujita et al. 1999).
+
+The defaults live in ``data/table1.yaml``; :func:`load_params` reads that file or an
+override and validates every key. A bad file raises :class:`ParamsError` whose message
+names the offending key (e.g. ``links.thigh.mass_kg: must be > 0, got -2.0``).
+
+The robot has two identical legs (shank, thigh) and a torso. In the stance-foot-rooted
+chain the links are, in the paper's numbering:
+1 stance shank, 2 stance thigh, 3 torso, 4 swing thigh, 5 swing shank.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+#: Chain joint names, root (stance foot) to tip (swing foot). Used by the chain URDF,
+#: the planner's trajectories and the controller.
+CHAIN_JOINTS = ("stance_ankle", "stance_knee", "stance_hip", "swing_hip", "swing_knee")
+#: The four actuated chain joints (the ankle is passive).
+ACTUATED_JOINTS = CHAIN_JOINTS[1:]
+#: Link kinds in chain order (paper's links 1..5).
+CHAIN_LINK_KINDS = ("shank", "thigh", "torso", "thigh", "shank")
+LINK_KINDS = ("shank", "thigh", "torso")
+
+
+class ParamsError(ValueError):
+    """A parameter file is malformed; the message starts with the offending key."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Link:
+    """One rigid link: length (m), mass (kg), inertia about its CoM on the sagittal axis."""
+
+    length_m: float
+    mass_kg: float
+    inertia_kgm2: float
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotParams:
+    """Validated robot data. Per-link values for the chain are given by :meth:`chain_links`."""
+
+    gravity_mps2: float
+    shank: Link
+    thigh: Link
+    torso: Link
+    r_over_kt2: tuple[float, float, float, float]  # stance_knee, stance_hip, swing_hip, swing_knee
+    effort_limit_nm: float
+    velocity_limit_radps: float
+    #: Multiplicative factors on mass and inertia of each chain link 1..5 (model mismatch);
+    #: 1.0 for the nominal model. They are applied by :meth:`chain_links`.
+    mass_factors: tuple[float, float, float, float, float] = (1.0,) * 5
+    inertia_factors: tuple[float, float, float, float, float] = (1.0,) * 5
+
+    def link(self, kind: str) -> Link:
+        return {"shank": self.shank, "thigh": self.thigh, "torso": self.torso}[kind]
+
+    def chain_links(self) -> tuple[Link, ...]:
+        """The five chain links (paper's 1..5) with the mismatch factors applied."""
+        out = []
+        for kind, fm, fi in zip(CHAIN_LINK_KINDS, self.mass_factors, self.inertia_factors):
+            base = self.link(kind)
+            out.append(Link(base.length_m, base.mass_kg * fm, base.inertia_kgm2 * fi))
+        return tuple(out)
+
+    @property
+    def total_mass_kg(self) -> float:
+        return sum(link.mass_kg for link in self.chain_links())
+
+    @property
+    def leg_length_m(self) -> float:
+        return self.shank.length_m + self.thigh.length_m
+
+    def with_factors(self, mass_factors=None, inertia_factors=None) -> "RobotParams":
+        """A copy with per-chain-link mass / inertia factors (plant model mismatch)."""
+        mf = tuple(float(x) for x in (mass_factors if mass_factors is not None else self.mass_factors))
+        inf = tuple(float(x) for x in (inertia_factors if inertia_factors is not None else self.inertia_factors))
+        for name, vals in (("mass_factors", mf), ("inertia_factors", inf)):
+            if len(vals) != 5 or not all(math.isfinite(v) and v > 0 for v in vals):
+                raise ParamsError(f"{name}: need 5 finite factors > 0, got {vals}")
+        return dataclasses.replace(self, mass_factors=mf, inertia_factors=inf)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters in the YAML file's layout (round-trips through :func:`params_from_dict`)."""
+        return {
+            "gravity_mps2": self.gravity_mps2,
+            "links": {k: dataclasses.asdict(self.link(k)) for k in LINK_KINDS},
+            "actuators": {"r_over_kt2": dict(zip(ACTUATED_JOINTS, self.r_over_kt2))},
+            "limits": {"effort_nm": self.effort_limit_nm, "velocity_radps": self.velocity_limit_radps},
+        }
+
+
+def _number(tree: Mapping[str, Any], key: str, path: str, *, positive: bool = True) -> float:
+    if not isinstance(tree, Mapping):
+        raise ParamsError(f"{path.rsplit('.', 1)[0]}: must be a mapping, got {type(tree).__name__}")
+    if key not in tree:
+        raise ParamsError(f"{path}: missing key")
+    value = tree[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParamsError(f"{path}: must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParamsError(f"{path}: must be finite, got {value}")
+    if positive and value <= 0:
+        raise ParamsError(f"{path}: must be > 0, got {value}")
+    return value
+
+
+def _mapping(tree: Mapping[str, Any], key: str, path: str) -> Mapping[str, Any]:
+    if key not in tree:
+        raise ParamsError(f"{path}: missing key")
+    value = tree[key]
+    if not isinstance(value, Mapping):
+        raise ParamsError(f"{path}: must be a mapping, got {type(value).__name__}")
+    return value
+
+
+def params_from_dict(tree: Mapping[str, Any]) -> RobotParams:
+    """Validate a parameter tree (the YAML layout) and build :class:`RobotParams`."""
+    if not isinstance(tree, Mapping):
+        raise ParamsError(f"<root>: must be a mapping, got {type(tree).__name__}")
+    links_tree = _mapping(tree, "links", "links")
+    links = {}
+    for kind in LINK_KINDS:
+        lt = _mapping(links_tree, kind, f"links.{kind}")
+        links[kind] = Link(
+            length_m=_number(lt, "length_m", f"links.{kind}.length_m"),
+            mass_kg=_number(lt, "mass_kg", f"links.{kind}.mass_kg"),
+            inertia_kgm2=_number(lt, "inertia_kgm2", f"links.{kind}.inertia_kgm2"),
+        )
+    act = _mapping(_mapping(tree, "actuators", "actuators"), "r_over_kt2", "actuators.r_over_kt2")
+    r_over_kt2 = tuple(_number(act, j, f"actuators.r_over_kt2.{j}") for j in ACTUATED_JOINTS)
+    limits = _mapping(tree, "limits", "limits")
+    unknown = set(tree) - {"gravity_mps2", "links", "actuators", "limits"}
+    if unknown:
+        raise ParamsError(f"{sorted(unknown)[0]}: unknown key")
+    return RobotParams(
+        gravity_mps2=_number(tree, "gravity_mps2", "gravity_mps2"),
+        shank=links["shank"],
+        thigh=links["thigh"],
+        torso=links["torso"],
+        r_over_kt2=r_over_kt2,  # type: ignore[arg-type]
+        effort_limit_nm=_number(limits, "effort_nm", "limits.effort_nm"),
+        velocity_limit_radps=_number(limits, "velocity_radps", "limits.velocity_radps"),
+    )
+
+
+def default_params_path() -> Path:
+    return Path(str(resources.files("biped_planner.model") / "data" / "table1.yaml"))
+
+
+def load_params(path: str | Path | None = None) -> RobotParams:
+    """Load and validate a parameter file (default: Table 1 of the paper)."""
+    path = Path(path) if path is not None else default_params_path()
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ParamsError(f"<file>: cannot read {path}: {exc.strerror}") from None
+    try:
+        tree = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ParamsError(f"<file>: {path} is not valid YAML: {exc}") from None
+    return params_from_dict(tree)

@@ -1,0 +1,53 @@
+"""Publishes the robot's URDF on ``/robot_description`` (std_msgs/String, transient_local).
+
+Parameters: ``urdf`` (``biped`` = the two-legged robot, ``chain`` = the single-support
+chain of the model) and ``params_file`` (robot parameter YAML; empty = Table 1).
+Run: ``ros2 run biped_locomotion description_node`` or ``biped node description``.
+"""
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from biped_planner.model.params import load_params
+from biped_planner.model.urdf import biped_urdf, chain_urdf
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class DescriptionNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("robot_description", **kwargs)
+        which = self.declare_parameter("urdf", "biped").value
+        params_file = self.declare_parameter("params_file", "").value
+        params = load_params(params_file or None)
+        if which not in ("biped", "chain"):
+            raise ValueError(f"urdf: must be 'biped' or 'chain', got {which!r}")
+        text = biped_urdf(params) if which == "biped" else chain_urdf(params)
+        self.publisher = self.create_publisher(String, "/robot_description", LATCHED)
+        self.publisher.publish(String(data=text))
+        self.get_logger().info(f"published /robot_description ({which}, {len(text)} bytes)")
+
+
+def main(args=None):
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    try:
+        node = DescriptionNode()
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

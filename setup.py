@@ -1,0 +1,71 @@
+"""ament_python package biped_locomotion (also installable with pip).
+
+Node executables are listed once, in NODE_EXECUTABLES: colcon installs them into
+lib/biped_locomotion/ (setup.cfg), pip into <venv>/bin, and tools/link_executables.py
+links every ``*_node`` entry point from there into <venv>/lib/biped_locomotion/.
+"""
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = "biped_locomotion"
+
+# ROS node executables ("name = module:function"); names must end in "_node".
+NODE_EXECUTABLES = [
+    "description_node = biped_planner.nodes.description_node:main",
+]
+
+CONSOLE_SCRIPTS = ["biped = biped_controller.cli:main"] + NODE_EXECUTABLES
+
+_HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _files(pattern):
+    """Files matching pattern (relative to this file), as relative paths."""
+    return sorted(
+        os.path.relpath(path, _HERE)
+        for path in glob(os.path.join(_HERE, pattern))
+        if os.path.isfile(path)
+    )
+
+
+def _data_files():
+    data_files = [
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
+        ("share/" + PACKAGE_NAME, ["package.xml"]),
+    ]
+    launch_files = _files("launch/*.py")
+    if launch_files:
+        data_files.append(("share/" + PACKAGE_NAME + "/launch", launch_files))
+    urdf_files = _files("biped_planner/model/data/*.urdf")
+    if urdf_files:
+        data_files.append(("share/" + PACKAGE_NAME + "/urdf", urdf_files))
+    return data_files
+
+
+setup(
+    name=PACKAGE_NAME,
+    version="0.1.0",
+    description="Biped walking: Fourier-series gait planner and ROS 2 nodes",
+    maintainer="Biped Locomotion Maintainers",
+    maintainer_email="maintainer@biped-locomotion.org",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    packages=find_packages(exclude=["test", "test.*", "tools", "tools.*"]),
+    package_data={"biped_planner": ["model/data/*"]},
+    include_package_data=False,
+    data_files=_data_files(),
+    # rclpy and the message packages come from the ROS install (or the ROS wheels in
+    # the venv), not from here.
+    install_requires=[
+        "numpy",
+        "casadi",
+        "PyYAML",
+        "mcap",
+        "mcap-ros2-support",
+        "matplotlib",
+    ],
+    zip_safe=False,
+    entry_points={"console_scripts": CONSOLE_SCRIPTS},
+)

@@ -1,0 +1,103 @@
+"""The CasADi model against Pinocchio on the shipped URDF (an independent rigid-body library)."""
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from biped_planner.model import CHAIN_JOINTS, default_model
+from biped_planner.model.urdf import BIPED_URDF_NAME, CHAIN_URDF_NAME, biped_urdf, chain_urdf, shipped_urdf_path
+
+RNG = np.random.default_rng(20261213)
+
+
+@pytest.fixture(scope="module")
+def pin_model():
+    model = pin.buildModelFromUrdf(str(shipped_urdf_path()))
+    model.gravity.linear = np.array([0.0, 0.0, -9.81])
+    return model
+
+
+@pytest.fixture(scope="module")
+def pin_model_ext():
+    """The same chain with the stance foot free to translate in x and z (impact coordinates)."""
+    root = pin.JointModelComposite(2)
+    root.addJoint(pin.JointModelPX())
+    root.addJoint(pin.JointModelPZ())
+    model = pin.buildModelFromUrdf(str(shipped_urdf_path()), root)
+    model.gravity.linear = np.array([0.0, 0.0, -9.81])
+    return model
+
+
+def random_state(scale_q=1.2, scale_v=3.0):
+    return RNG.uniform(-scale_q, scale_q, 5), RNG.uniform(-scale_v, scale_v, 5), RNG.uniform(-20, 20, 5)
+
+
+def test_shipped_urdfs_are_generated_from_the_parameters():
+    assert shipped_urdf_path(CHAIN_URDF_NAME).read_text() == chain_urdf()
+    assert shipped_urdf_path(BIPED_URDF_NAME).read_text() == biped_urdf()
+
+
+def test_urdf_joint_names_and_order(pin_model):
+    assert tuple(pin_model.names[1:]) == CHAIN_JOINTS
+    assert pin_model.nq == 5
+
+
+def test_mass_matrix_matches_crba(pin_model):
+    model, data = pin_model, pin_model.createData()
+    m = default_model()
+    for _ in range(50):
+        q, _, _ = random_state()
+        M_pin = pin.crba(model, data, q)
+        M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
+        np.testing.assert_allclose(np.asarray(m.mass_matrix(q)), M_pin, atol=1e-9, rtol=0)
+
+
+def test_inverse_dynamics_matches_rnea(pin_model):
+    model, data = pin_model, pin_model.createData()
+    m = default_model()
+    for _ in range(50):
+        q, qd, qdd = random_state()
+        tau_pin = pin.rnea(model, data, q, qd, qdd)
+        np.testing.assert_allclose(np.asarray(m.inverse_dynamics(q, qd, qdd)).ravel(), tau_pin,
+                                   atol=1e-9, rtol=0)
+
+
+def test_forward_dynamics_matches_aba_with_passive_ankle(pin_model):
+    model, data = pin_model, pin_model.createData()
+    m = default_model()
+    for _ in range(20):
+        q, qd, _ = random_state()
+        u = RNG.uniform(-10, 10, 4)
+        qdd_pin = pin.aba(model, data, q, qd, np.concatenate([[0.0], u]))
+        np.testing.assert_allclose(np.asarray(m.forward_dynamics(q, qd, u)).ravel(), qdd_pin, atol=1e-8)
+
+
+def test_extended_mass_matrix_and_swing_foot_jacobian(pin_model_ext):
+    model, data = pin_model_ext, pin_model_ext.createData()
+    m = default_model()
+    foot = model.getFrameId("swing_foot")
+    for _ in range(20):
+        q, _, _ = random_state()
+        qe = np.concatenate([RNG.uniform(-1, 1, 2), q])
+        M_pin = pin.crba(model, data, qe)
+        M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
+        np.testing.assert_allclose(np.asarray(m.mass_matrix_ext(qe)), M_pin, atol=1e-9)
+        pin.computeJointJacobians(model, data, qe)
+        pin.framesForwardKinematics(model, data, qe)
+        J = pin.getFrameJacobian(model, data, foot, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(np.asarray(m.swing_foot_jacobian_ext(qe)), J[[0, 2], :], atol=1e-12)
+        np.testing.assert_allclose(np.asarray(m.points_ext(qe))[:, 5],
+                                   data.oMf[foot].translation[[0, 2]], atol=1e-12)
+
+
+def test_centre_of_mass_and_energy_match_pinocchio(pin_model):
+    model, data = pin_model, pin_model.createData()
+    m = default_model()
+    for _ in range(20):
+        q, qd, _ = random_state()
+        com = pin.centerOfMass(model, data, q, qd)
+        np.testing.assert_allclose(np.asarray(m.com(q)).ravel(), com[[0, 2]], atol=1e-12)
+        kinetic = pin.computeKineticEnergy(model, data, q, qd)
+        potential = pin.computePotentialEnergy(model, data, q)
+        ke, pe = np.asarray(m.energy(q, qd)).ravel()
+        assert ke == pytest.approx(kinetic, abs=1e-10)
+        assert pe == pytest.approx(potential, abs=1e-10)
