@@ -1,0 +1,222 @@
+"""A planned step, and its exact evaluation at any time.
+
+:class:`Plan` holds what defines the step (Fourier coefficients, swing-foot parameters, the
+torso's Chebyshev coefficients), the costs and the solver statistics. :class:`PlanEvaluator`
+turns those numbers into joint angles, rates, accelerations, torques and the ground force
+at any t in [0, t_f] -- exactly, by the same formulas the planner optimised (no interpolation
+of a sampling): waist basis, swing path, leg IK, torso series, then the model's inverse
+dynamics. One evaluator (a CasADi function of t and the plan's numbers) serves every plan
+with the same number of modes and torso coefficients.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import math
+from dataclasses import asdict, dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .gait import GaitSpec
+from .model.dynamics import REL_FROM_ABS, BipedModel, default_model
+from .model.ik import leg_angles
+from .model.params import ACTUATED_JOINTS, CHAIN_JOINTS
+from .model.urdf import shipped_urdf_path
+from .trajectory import SwingPath, WaistBasis, swing_foot_state
+
+TORSO_SCHEME = "chebyshev-rectangular"
+TORSO_SCHEME_DOC = ("absolute torso pitch theta(t) = sum_j c_j T_j(2 t / t_f - 1), degree K+2; the "
+                    "ankle equation collocated at the K+1 Chebyshev-Lobatto nodes, with Eq. 28 and Eq. 14")
+
+
+class PlanEvaluator:
+    """Exact state of a plan at given times (vectorised over times)."""
+
+    def __init__(self, model: BipedModel, modes: int, n_torso_coeffs: int):
+        self.model = model
+        s = ca.SX.sym("s")                                   # normalised time t / t_f
+        nb = 3 * modes + 1
+        alpha, beta = ca.SX.sym("alpha", nb), ca.SX.sym("beta", nb)
+        swing = ca.SX.sym("swing", len(SwingPath.PARAM_NAMES))
+        coeffs = ca.SX.sym("torso", n_torso_coeffs)
+        S, tf, a = swing[0], swing[1], swing[4]
+        k = swing[3] * tf
+        terms = WaistBasis(modes, 1.0).terms(s, 0, lib=ca)
+        hip = ca.vertcat(S * s + ca.dot(alpha, ca.vertcat(*terms)), ca.dot(beta, ca.vertcat(*terms)))
+        (fx, fz), _, _ = swing_foot_state(s, S, 1.0, a, k)      # positions in s; derivatives by AD
+        foot = ca.vertcat(fx, fz)
+        legs, _ = leg_angles(hip, foot, model.lengths)
+        u = 2 * s - 1
+        T = [1, u]
+        for _ in range(2, n_torso_coeffs):
+            T.append(2 * u * T[-1] - T[-2])
+        theta = ca.dot(coeffs, ca.vertcat(*T[:n_torso_coeffs]))
+        phi = ca.vertcat(legs[0], legs[1], theta, legs[2], legs[3])
+        q = ca.mtimes(ca.DM(REL_FROM_ABS), phi)
+        q_s = ca.jacobian(q, s)
+        q_ss = ca.jacobian(q_s, s)
+        qd, qdd = q_s / tf, q_ss / tf ** 2
+        tau = model.inverse_dynamics(q, qd, qdd)
+        force = model.ground_reaction(q, qd, qdd)
+        com = model.com(q)
+        t = ca.SX.sym("t")
+        inputs = [alpha, beta, swing, coeffs]
+        expr = [ca.substitute(e, s, t / tf) for e in (q, qd, qdd, tau, force, com, hip, foot)]
+        self.function = ca.Function("plan_state", [t] + inputs, expr,
+                                    ["t", "alpha", "beta", "swing", "torso"],
+                                    ["q", "qd", "qdd", "tau", "force", "com", "hip", "swing_foot"])
+        self._maps = {}
+
+    def evaluate(self, plan: "Plan", times) -> dict[str, np.ndarray]:
+        """Arrays [len(times), dim] of q, qd, qdd, tau, force, com, hip, swing_foot."""
+        times = np.atleast_1d(np.asarray(times, float))
+        n = times.size
+        if n not in self._maps:
+            self._maps[n] = self.function.map(n)
+        out = self._maps[n](times.reshape(1, -1), plan.alpha, plan.beta, plan.swing.params(),
+                            plan.torso_coeffs)
+        names = self.function.name_out()
+        return {name: np.asarray(v, float).T for name, v in zip(names, out)}
+
+
+@functools.lru_cache(maxsize=16)
+def evaluator_for(model: BipedModel, modes: int, n_torso_coeffs: int) -> PlanEvaluator:
+    return PlanEvaluator(model, modes, n_torso_coeffs)
+
+
+@dataclass
+class Plan:
+    """One planned periodic step. Angles in rad, torques in N m, impulses in N m s / N s."""
+
+    spec: GaitSpec
+    success: bool
+    message: str
+    alpha: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    beta: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    swing: SwingPath | None = None
+    torso_coeffs: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    torso_nodes: int = 0
+    torso_scheme: str = TORSO_SCHEME
+    cost: float = math.nan
+    cost_continuous: float = math.nan
+    cost_impulse: float = math.nan
+    solve_time_s: float = 0.0
+    build_time_s: float = 0.0
+    iterations: int = 0
+    constraint_violation: float = math.nan
+    stationarity: float = math.nan
+    impulse_torques: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ground_impulse: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    trailing_foot_velocity: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    max_abs_ankle_torque: float = math.nan          # at the BVP nodes
+    min_normal_force_n: float = math.nan
+    max_friction_ratio: float = math.nan
+    com_height_range_m: float = math.nan
+    solver_status: str = ""
+    model: BipedModel | None = field(default=None, repr=False, compare=False)
+
+    # ------------------------------------------------------------------ evaluation
+    @property
+    def period_s(self) -> float:
+        return self.spec.period_s
+
+    def evaluator(self) -> PlanEvaluator:
+        return evaluator_for(self.model or default_model(), self.spec.modes, len(self.torso_coeffs))
+
+    def evaluate(self, times) -> dict[str, np.ndarray]:
+        """Exact state at the given times (s, in [0, period_s])."""
+        if not self.success and len(self.torso_coeffs) == 0:
+            raise ValueError("plan: a failed plan without coefficients cannot be evaluated")
+        return self.evaluator().evaluate(self, times)
+
+    def sample_times(self, rate_hz: float = 1000.0) -> np.ndarray:
+        n = max(2, int(round(self.period_s * rate_hz)) + 1)
+        return np.linspace(0.0, self.period_s, n)
+
+    def ankle_torque_resampled(self, rate_hz: float = 1000.0) -> float:
+        """Max |passive-ankle torque| of the plan resampled at rate_hz (N m)."""
+        return float(np.max(np.abs(self.evaluate(self.sample_times(rate_hz))["tau"][:, 0])))
+
+    # ------------------------------------------------------------------ export
+    def trajectory(self, rate_hz: float = 1000.0) -> dict:
+        """Dense sampling: samples as [time][joint] in CHAIN_JOINTS order (URDF conventions)."""
+        t = self.sample_times(rate_hz)
+        ev = self.evaluate(t)
+        return {"time_s": t.tolist(), "joint_names": list(CHAIN_JOINTS),
+                "positions": ev["q"].tolist(), "velocities": ev["qd"].tolist(),
+                "accelerations": ev["qdd"].tolist(), "efforts": ev["tau"].tolist()}
+
+    def to_dict(self, rate_hz: float = 1000.0) -> dict:
+        d = {
+            "success": self.success, "message": self.message,
+            "cost": self.cost, "cost_continuous": self.cost_continuous, "cost_impulse": self.cost_impulse,
+            "solve_time_s": self.solve_time_s, "build_time_s": self.build_time_s,
+            "iterations": self.iterations, "constraint_violation": self.constraint_violation,
+            "stationarity": self.stationarity, "solver_status": self.solver_status,
+            "stride_m": self.spec.stride_m, "period_s": self.spec.period_s,
+            "impulse_weight": self.spec.impulse_weight, "request": self.spec.to_dict(),
+            "coefficients": {"alpha": _list(self.alpha), "beta": _list(self.beta)},
+            "swing": {"names": list(SwingPath.PARAM_NAMES),
+                      "values": self.swing.params() if self.swing else []},
+            "torso": {"scheme": self.torso_scheme, "doc": TORSO_SCHEME_DOC, "nodes": self.torso_nodes,
+                      "coeffs": _list(self.torso_coeffs)},
+            "impulse_torques": _list(self.impulse_torques), "impulse_joint_names": list(ACTUATED_JOINTS),
+            "ground_impulse": _list(self.ground_impulse),
+            "trailing_foot_velocity": _list(self.trailing_foot_velocity),
+            "max_abs_ankle_torque": self.max_abs_ankle_torque,
+            "min_normal_force_n": self.min_normal_force_n,
+            "max_friction_ratio": self.max_friction_ratio,
+            "com_height_range_m": self.com_height_range_m,
+            "urdf": str(shipped_urdf_path()),
+        }
+        if len(self.torso_coeffs):
+            d["trajectory"] = self.trajectory(rate_hz)
+            d["max_abs_ankle_torque_1khz"] = self.ankle_torque_resampled(1000.0)
+        return d
+
+    def to_json(self, rate_hz: float = 1000.0) -> str:
+        return json.dumps(_clean(self.to_dict(rate_hz)), indent=1)
+
+    @classmethod
+    def from_dict(cls, d: dict, model: BipedModel | None = None) -> "Plan":
+        spec = GaitSpec(**d["request"])
+        return cls(spec=spec, success=d["success"], message=d["message"],
+                   alpha=np.array(d["coefficients"]["alpha"]), beta=np.array(d["coefficients"]["beta"]),
+                   swing=SwingPath.from_params(d["swing"]["values"]) if d["swing"]["values"] else None,
+                   torso_coeffs=np.array(d["torso"]["coeffs"]), torso_nodes=d["torso"]["nodes"],
+                   torso_scheme=d["torso"]["scheme"],
+                   cost=_num(d["cost"]), cost_continuous=_num(d["cost_continuous"]),
+                   cost_impulse=_num(d["cost_impulse"]), solve_time_s=d["solve_time_s"],
+                   build_time_s=d["build_time_s"], iterations=d["iterations"],
+                   constraint_violation=_num(d["constraint_violation"]),
+                   stationarity=_num(d.get("stationarity")),
+                   impulse_torques=np.array(d["impulse_torques"]), ground_impulse=np.array(d["ground_impulse"]),
+                   trailing_foot_velocity=np.array(d.get("trailing_foot_velocity", [])),
+                   max_abs_ankle_torque=_num(d["max_abs_ankle_torque"]),
+                   min_normal_force_n=_num(d["min_normal_force_n"]),
+                   max_friction_ratio=_num(d.get("max_friction_ratio")),
+                   com_height_range_m=_num(d["com_height_range_m"]),
+                   solver_status=d.get("solver_status", ""), model=model)
+
+
+def _list(a) -> list:
+    return [float(x) for x in np.asarray(a, float).ravel()]
+
+
+def _num(x) -> float:
+    return math.nan if x is None else float(x)
+
+
+def _clean(obj):
+    """JSON has no NaN/inf: write them as null."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+__all__ = ["Plan", "PlanEvaluator", "evaluator_for", "TORSO_SCHEME", "asdict"]
