@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 
 EXIT_BAD_INPUT = 2
@@ -50,6 +51,70 @@ def _cmd_model(args) -> int:
     return 0
 
 
+# ----------------------------------------------------------------------------- plan
+def _spec_from_args(args):
+    from biped_planner.gait import GaitSpec
+
+    return GaitSpec(stride_m=args.stride, period_s=args.period, impulse_weight=args.impulse_weight,
+                    use_impulse=not args.no_impulse, modes=args.modes, swing_height_m=args.swing_height,
+                    touchdown_speed_mps=args.touchdown_speed, method=args.method, torso=args.torso)
+
+
+def _planner_from_args(args):
+    from biped_planner.gait import PlannerOptions
+    from biped_planner.model.dynamics import BipedModel
+    from biped_planner.model.params import load_params
+    from biped_planner.planner import Planner
+
+    options = PlannerOptions(nodes=args.nodes, verbose=args.verbose, multi_start=args.multi_start)
+    if options.nodes < 8:
+        raise UsageError(f"nodes: must be >= 8, got {options.nodes}")
+    model = BipedModel(load_params(args.params)) if args.params else None
+    return Planner(model, options, progress=lambda msg: sys.stderr.write(f"biped plan: {msg}\n"))
+
+
+def _cmd_plan(args) -> int:
+    spec = _spec_from_args(args)
+    planner = _planner_from_args(args)
+    spec = spec.validated(planner.model.params.leg_length_m)   # bad input: exit 2 before any build
+    plan = planner.plan(spec)
+    sys.stdout.write(
+        f"{'OK' if plan.success else 'FAILED'}: {plan.message}\n"
+        f"  J = {plan.cost:.6g} (J_L = {plan.cost_continuous:.6g}, J_H = {plan.cost_impulse:.6g}), "
+        f"solve {plan.solve_time_s * 1e3:.1f} ms + build {plan.build_time_s:.2f} s, "
+        f"{plan.iterations} iterations, violation {plan.constraint_violation:.2g}\n"
+        f"  impulses {[round(float(x), 4) for x in plan.impulse_torques]} N m s, "
+        f"ground impulse {[round(float(x), 4) for x in plan.ground_impulse]} N s, "
+        f"min normal force {plan.min_normal_force_n:.1f} N, CoM height range "
+        f"{plan.com_height_range_m * 100:.2f} cm, max |ankle torque| {plan.max_abs_ankle_torque:.2g} N m\n")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(plan.to_json())
+        sys.stdout.write(f"  wrote {args.json}\n")
+    if args.plot:
+        from biped_planner.plots import plot_plan
+
+        sys.stdout.write(f"  wrote {plot_plan(plan, args.plot)}\n")
+    return 0 if plan.success else 1
+
+
+def _add_gait_arguments(p):
+    p.add_argument("--stride", type=float, default=0.2, metavar="M", help="step length, foothold to foothold (m)")
+    p.add_argument("--period", type=float, default=0.6, metavar="S", help="step period t_f (s)")
+    p.add_argument("--impulse-weight", type=float, default=10.0, metavar="W", help="the paper's W (1/s)")
+    p.add_argument("--modes", type=int, default=2, metavar="N", help="Fourier modes N")
+    p.add_argument("--no-impulse", action="store_true", help="drop the odd sine terms (paper's Fig. 4)")
+    p.add_argument("--swing-height", type=float, default=0.04, metavar="M", help="swing-foot apex (m)")
+    p.add_argument("--touchdown-speed", type=float, default=0.05, metavar="M/S",
+                   help="downward swing-foot speed at heel strike (m/s)")
+    p.add_argument("--torso", default="exact", help="exact | linear (paper's Eq. 27)")
+    p.add_argument("--method", default="fourier-sqp", help="fourier-sqp | fourier-ipopt | collocation")
+    p.add_argument("--nodes", type=int, default=40, metavar="K", help="Chebyshev-Lobatto intervals")
+    p.add_argument("--multi-start", type=int, default=1, metavar="N", help="extra starts after a failure")
+    p.add_argument("--params", help="robot parameter YAML (default: Table 1)")
+    p.add_argument("--verbose", action="store_true", help="print the solver's iterations")
+
+
 # ----------------------------------------------------------------------------- nodes
 #: ``biped node NAME`` -> module with a ``main(args)`` taking ROS arguments.
 NODES = {
@@ -75,6 +140,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", help="robot parameter YAML (default: Table 1)")
     p.add_argument("--urdf", choices=["chain", "biped"], help="print a URDF instead of the summary")
     p.set_defaults(func=_cmd_model)
+
+    p = sub.add_parser("plan", help="plan one optimal step (the paper's method)")
+    _add_gait_arguments(p)
+    p.add_argument("--json", metavar="FILE", help="write the plan as JSON")
+    p.add_argument("--plot", metavar="FILE", help="write a PNG: stick figure, joint angles, torques")
+    p.set_defaults(func=_cmd_plan)
 
     p = sub.add_parser("node", help="run a ROS 2 node (also: ros2 run biped_locomotion <name>_node)")
     p.add_argument("name", choices=sorted(NODES))

@@ -1,0 +1,189 @@
+"""The paper's planner: boundary conditions, torso BVP accuracy, dynamics, derivatives, trends."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from biped_planner.gait import GaitSpec, GaitSpecError, PlannerOptions
+from biped_planner.model import RELABEL, default_model
+from biped_planner.model.urdf import shipped_urdf_path
+from biped_planner.planner import Planner
+from biped_planner.trajectory import SwingPath
+
+MG = 12.0 * 9.81
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return Planner()
+
+
+@pytest.fixture(scope="module")
+def plan(planner):
+    p = planner.plan(GaitSpec())
+    assert p.success, p.message
+    return p
+
+
+def test_default_plan_converges_within_its_constraints(plan):
+    assert plan.constraint_violation < 1e-6
+    assert plan.min_normal_force_n >= 0.2 * MG - 1e-6          # margin kept to the end of the step
+    assert plan.max_friction_ratio <= 0.6 + 1e-6
+    lam_x, lam_z = plan.ground_impulse
+    assert lam_z > 0 and abs(lam_x) <= 0.6 * lam_z + 1e-9     # switching impulse inside the cone
+    assert plan.cost == pytest.approx(plan.cost_continuous + plan.cost_impulse)
+    assert plan.iterations > 0
+
+
+def test_boundary_conditions_hold(plan):
+    m = default_model()
+    ev = plan.evaluate([0.0, plan.period_s])
+    S = plan.spec.stride_m
+    # waist periodic with the stride shift (Eqs. 21-23)
+    np.testing.assert_allclose(ev["hip"][1] - [S, 0.0], ev["hip"][0], atol=1e-12)
+    # torso continuity (Eq. 28): absolute pitch phi3 = q1 + q2 + q3
+    assert abs(ev["q"][0, :3].sum() - ev["q"][1, :3].sum()) < 1e-9
+    # the legs swap: q(0) is the relabelled q(t_f)
+    np.testing.assert_allclose(ev["q"][0], RELABEL @ ev["q"][1], atol=1e-9)
+    # momentum at the switch (Eq. 14): the plant's impact map with the planned joint impulses
+    # takes the end of the step exactly to the start of the next
+    res = m.impact(ev["q"][1], ev["qd"][1], plan.impulse_torques)
+    np.testing.assert_allclose(res.q, ev["q"][0], atol=1e-9)
+    np.testing.assert_allclose(res.qd, ev["qd"][0], atol=1e-9)
+    np.testing.assert_allclose(res.ground_impulse, plan.ground_impulse, atol=1e-9)
+    foot = m.point(ev["q"][1], "swing_foot")
+    sig_minus = float(m.angular_momentum(np.r_[0, 0, ev["q"][1]], np.r_[0, 0, ev["qd"][1]], foot))
+    sig_plus = float(m.angular_momentum(np.r_[0, 0, ev["q"][0]], np.r_[0, 0, ev["qd"][0]], [0, 0]))
+    assert abs(sig_plus - sig_minus) < 1e-9
+    # the old stance foot leaves the ground at rest, then accelerates upwards (z_c''(0) > 0)
+    assert abs(res.trailing_foot_velocity[1]) < 1e-9
+    (_, _), (_, _), (_, zdd) = plan.swing.evaluate(0.0)
+    assert zdd > 0
+
+
+def test_exact_torso_leaves_no_ankle_torque(plan):
+    assert plan.max_abs_ankle_torque < 1e-6                     # at the BVP nodes
+    assert plan.ankle_torque_resampled(1000.0) < 1e-3           # resampled at 1 kHz
+
+
+def test_linear_torso_leaves_a_few_newton_metres(planner, plan):
+    lin = planner.plan(GaitSpec(torso="linear"))
+    assert lin.success, lin.message
+    residual = lin.ankle_torque_resampled(1000.0)
+    print(f"linear torso: max |ankle torque| {residual:.3f} N m, J = {lin.cost:.4f} vs exact {plan.cost:.4f}")
+    assert 0.05 < residual < 5.0
+    assert abs(lin.cost - plan.cost) / plan.cost < 0.2
+
+
+def test_exported_efforts_match_pinocchio_rnea(plan):
+    traj = json.loads(plan.to_json())["trajectory"]
+    model = pin.buildModelFromUrdf(str(shipped_urdf_path()))
+    data = model.createData()
+    q, qd, qdd, tau = (np.array(traj[k]) for k in ("positions", "velocities", "accelerations", "efforts"))
+    assert traj["joint_names"] == ["stance_ankle", "stance_knee", "stance_hip", "swing_hip", "swing_knee"]
+    for i in range(0, len(q), 25):
+        np.testing.assert_allclose(pin.rnea(model, data, q[i], qd[i], qdd[i]), tau[i], atol=1e-9)
+
+
+def test_cost_quadrature_matches_dense_resampling(plan):
+    t = plan.sample_times(4000.0)
+    tau = plan.evaluate(t)["tau"][:, 1:]
+    dense = np.trapezoid((tau ** 2).sum(axis=1), t)
+    assert dense == pytest.approx(plan.cost_continuous, rel=1e-5)
+
+
+def test_gradient_and_jacobian_match_finite_differences(planner, plan):
+    tr, _ = planner.transcription(plan.spec)
+    p = tr.parameters(plan.spec, plan.swing, 1.0)
+    rng = np.random.default_rng(3)
+    x = tr.pack(plan.alpha, plan.beta) + rng.normal(0.0, 2e-3, tr.nx)
+    f, grad, g, jac = (np.asarray(v, float) for v in tr.jac_fg_fn(x, p))
+    h = 1e-6
+    fd_grad = np.zeros(tr.nx)
+    fd_jac = np.zeros((g.size, tr.nx))
+    for i in range(tr.nx):
+        e = np.zeros(tr.nx)
+        e[i] = h
+        fp, _, gp, _ = tr.jac_fg_fn(x + e, p)
+        fm, _, gm, _ = tr.jac_fg_fn(x - e, p)
+        fd_grad[i] = (float(fp) - float(fm)) / (2 * h)
+        fd_jac[:, i] = (np.asarray(gp).ravel() - np.asarray(gm).ravel()) / (2 * h)
+    np.testing.assert_allclose(grad.ravel(), fd_grad, rtol=1e-5, atol=1e-6 * np.abs(fd_grad).max())
+    scale = np.maximum(np.abs(fd_jac).max(axis=1, keepdims=True), 1e-3)
+    assert np.max(np.abs(jac - fd_jac) / scale) < 1e-5
+
+
+def test_iteration_zero_is_not_reported_as_success(planner):
+    strict = Planner(options=PlannerOptions(max_iter=0, multi_start=0))
+    p = strict.plan(GaitSpec())
+    assert not p.success
+    assert "not stationary" in p.message or "violation" in p.message
+
+
+@pytest.mark.parametrize("field, value", [
+    ("period_s", 0.0), ("period_s", -0.6), ("stride_m", 0.0), ("stride_m", 0.45),
+    ("impulse_weight", -1.0), ("modes", 0), ("stride_m", float("nan")), ("impulse_weight", float("inf")),
+    ("method", "newton"), ("torso", "rigid"),
+])
+def test_bad_input_names_the_field(planner, field, value):
+    with pytest.raises(GaitSpecError) as err:
+        planner.plan(GaitSpec().replace(**{field: value}))
+    assert str(err.value).startswith(field + ":")
+
+
+def test_cli_bad_input_exits_2_with_one_line(tmp_path):
+    for args, field in ((["--period", "-1"], "period_s"), (["--modes", "0"], "modes"),
+                        (["--stride", "nan"], "stride_m"), (["--method", "x"], "method")):
+        r = subprocess.run([sys.executable, "-m", "biped_controller.cli", "plan", *args],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2, r.stderr
+        assert field in r.stderr and len(r.stderr.strip().splitlines()) == 1
+        assert "Traceback" not in r.stderr
+
+
+def test_cli_plan_writes_json_and_plot(tmp_path):
+    out, png = tmp_path / "plan.json", tmp_path / "plan.png"
+    r = subprocess.run([sys.executable, "-m", "biped_controller.cli", "plan", "--json", str(out),
+                        "--plot", str(png)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    d = json.loads(out.read_text())
+    for key in ("success", "message", "cost", "cost_continuous", "cost_impulse", "solve_time_s", "build_time_s",
+                "iterations", "constraint_violation", "stride_m", "period_s", "impulse_weight", "coefficients",
+                "trajectory", "impulse_torques", "ground_impulse", "max_abs_ankle_torque", "min_normal_force_n",
+                "com_height_range_m", "urdf"):
+        assert key in d, key
+    assert len(d["coefficients"]["alpha"]) == len(d["coefficients"]["beta"]) == 7
+    traj = d["trajectory"]
+    assert np.array(traj["positions"]).shape == (len(traj["time_s"]), 5)
+    assert png.stat().st_size > 10_000
+
+
+def test_no_impulse_drops_the_odd_terms(planner):
+    p = planner.plan(GaitSpec(use_impulse=False))
+    assert p.success, p.message
+    assert np.all(p.alpha[[1, 4]] == 0) and np.all(p.beta[[1, 4]] == 0)
+    ev = p.evaluate([0.0, p.period_s])
+    np.testing.assert_allclose(ev["hip"][0], ev["hip"][1] - [p.spec.stride_m, 0], atol=1e-12)
+
+
+def test_impulse_weight_trend_of_the_com_height(planner):
+    """The paper's claim: large W -> CoM height almost constant; small W -> vaulting."""
+    ranges = {}
+    for W in (0.01, 1.0, 100.0):
+        p = planner.plan(GaitSpec(impulse_weight=W), use_last=False)
+        assert p.success, p.message
+        ranges[W] = p.com_height_range_m
+    assert ranges[0.01] > ranges[1.0] > ranges[100.0]
+    assert ranges[0.01] > 3 * ranges[100.0]
+
+
+def test_swing_path_lands_moving_down_at_the_requested_speed():
+    sw = SwingPath.make(0.2, 0.6, 0.04, 0.05)
+    s = np.linspace(0, 0.6, 2001)
+    (x, z), (xd, zd), _ = sw.evaluate(s)
+    assert z.min() >= -1e-15 and z.max() == pytest.approx(0.04, abs=1e-6)
+    assert zd[-1] == pytest.approx(-0.05) and xd[0] == xd[-1] == 0 and zd[0] == 0
+    assert x[0] == pytest.approx(-0.2) and x[-1] == pytest.approx(0.2)
