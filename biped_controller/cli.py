@@ -10,6 +10,8 @@ import json
 import sys
 from pathlib import Path
 
+from biped_planner.gait import PlannerOptions
+
 
 EXIT_BAD_INPUT = 2
 
@@ -109,10 +111,35 @@ def _add_gait_arguments(p):
                    help="downward swing-foot speed at heel strike (m/s)")
     p.add_argument("--torso", default="exact", help="exact | linear (paper's Eq. 27)")
     p.add_argument("--method", default="fourier-sqp", help="fourier-sqp | fourier-ipopt | collocation")
-    p.add_argument("--nodes", type=int, default=40, metavar="K", help="Chebyshev-Lobatto intervals")
+    p.add_argument("--nodes", type=int, default=PlannerOptions.nodes, metavar="K", help="Chebyshev-Lobatto intervals")
     p.add_argument("--multi-start", type=int, default=1, metavar="N", help="extra starts after a failure")
     p.add_argument("--params", help="robot parameter YAML (default: Table 1)")
     p.add_argument("--verbose", action="store_true", help="print the solver's iterations")
+
+
+def _cmd_figures(args) -> int:
+    from biped_planner.figures import DEFAULT_WEIGHTS, make_figures
+
+    weights = tuple(float(w) for w in args.weights.split(",")) if args.weights else DEFAULT_WEIGHTS
+    if len(weights) < 1 or any(not (w >= 0) or w == float("inf") for w in weights):
+        raise UsageError(f"weights: need finite W >= 0, got {args.weights}")
+    say = lambda msg: sys.stdout.write(f"  {msg}\n")
+    result = make_figures(args.out, weights=weights, progress=say)
+    for name, path in result["files"].items():
+        sys.stdout.write(f"wrote {path}\n")
+    sys.stdout.write(Path(result["files"]["summary_md"]).read_text())
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    if args.what == "planner":
+        from biped_planner.bench import bench_planner
+
+        if args.repeats < 1:
+            raise UsageError(f"repeats: must be >= 1, got {args.repeats}")
+        bench_planner(repeats=args.repeats, out=lambda line: sys.stdout.write(line + "\n"))
+        return 0
+    raise UsageError(f"what: unknown benchmark {args.what!r}")
 
 
 # ----------------------------------------------------------------------------- nodes
@@ -146,6 +173,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="FILE", help="write the plan as JSON")
     p.add_argument("--plot", metavar="FILE", help="write a PNG: stick figure, joint angles, torques")
     p.set_defaults(func=_cmd_plan)
+
+    p = sub.add_parser("figures", help="reproduce the paper's Figs. 4-6 and the W table")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--weights", metavar="W1,W2,...", help="impulse weights for Fig. 6 (default 7 values)")
+    p.set_defaults(func=_cmd_figures)
+
+    p = sub.add_parser("bench", help="benchmarks that print measured figures")
+    p.add_argument("what", choices=["planner"])
+    p.add_argument("--repeats", type=int, default=5)
+    p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("node", help="run a ROS 2 node (also: ros2 run biped_locomotion <name>_node)")
     p.add_argument("name", choices=sorted(NODES))

@@ -33,7 +33,7 @@ import numpy as np
 
 from .compiled import compile_functions
 from .gait import GaitSpec, PlannerOptions
-from .model.dynamics import ABS_FROM_REL, REL_FROM_ABS, BipedModel
+from .model.dynamics import REL_FROM_ABS, BipedModel
 from .model.ik import leg_ik_function
 from .trajectory import Chebyshev, SwingPath, WaistBasis, swing_foot_state
 
@@ -173,61 +173,86 @@ class FourierTranscription:
 
         R0, J0 = residual_and_jacobian(ca.DM.zeros(P))
         c_lin = -ca.solve(J0, R0, "qr")
-        if self.torso == "exact":
-            c_it = ca.stop_diff(c_lin, 1)
+
+        def newton(c0, implicit: bool):
+            """Newton from c0. implicit=True: the iterations are hidden from differentiation and
+            one last step is differentiated with J held: its derivative is the implicit-function
+            derivative -J^-1 dR/dx (cheap first derivatives). implicit=False: derivatives of
+            every order through all the steps (for the exact Hessian)."""
+            cc = ca.stop_diff(c0, 1) if implicit else c0
             for _ in range(opt.newton_steps):
-                R, J = residual_and_jacobian(c_it)
-                c_it = c_it - ca.solve(J, R, "qr")
-            c_it = ca.stop_diff(c_it, 1)
-            # one more Newton step, differentiated: its derivative is the implicit-function
-            # derivative -J^-1 dR/dx at the converged point
-            R, J = residual_and_jacobian(c_it)
-            c_sol = c_it - ca.solve(ca.stop_diff(J, 1), R, "qr")
-        else:
-            c_sol = c_lin
-        th_sol = ca.vertcat(ca.mtimes(Dt[0], c_sol).T, ca.mtimes(Dt[1], c_sol).T,
-                            ca.mtimes(Dt[2], c_sol).T)
-        tau, force, q, qd, qdd = dyn(phi, phid, phidd, th_sol)
-        lam, du, mom_res, v_trailing = model.switch_impulses(q[:, K], qd[:, K], qd[:, 0])
+                R, J = residual_and_jacobian(cc)
+                cc = cc - ca.solve(J, R, "qr")
+            if implicit:
+                cc = ca.stop_diff(cc, 1)
+            R, J = residual_and_jacobian(cc)
+            return cc - ca.solve(ca.stop_diff(J, 1) if implicit else J, R, "qr")
 
-        # ---- cost: J = J_L + J_H as a sum of squares
-        w_q = ca.DM(np.sqrt(cc_unit)) * ca.sqrt(tf)                # sqrt of quadrature weights
-        w_j = ca.DM(np.sqrt(model.r_over_kt2))
-        r_L = ca.vec(ca.mtimes(ca.diag(w_j), tau[1:5, :]) * ca.repmat(w_q.T, 4, 1))
-        r_H = ca.sqrt(W) * du
-        J_L, J_H = ca.sumsqr(r_L), ca.sumsqr(r_H)
-        r = ca.vertcat(r_L, r_H)
+        def newton_plain(c0, steps):
+            cc = c0
+            for _ in range(steps):
+                R, J = residual_and_jacobian(cc)
+                cc = cc - ca.solve(J, R, "qr")
+            return cc
 
-        # ---- constraints (expr, lb, ub), at every node unless stated
+        c_sol = newton(c_lin, True) if self.torso == "exact" else c_lin
         leg = float(model.lengths[0] + model.lengths[1])
         span2 = ca.vertcat((hip_x ** 2 + hip_z ** 2).T, ((hip_x - fx) ** 2 + (hip_z - fz) ** 2).T)
+        w_q = ca.DM(np.sqrt(cc_unit)) * ca.sqrt(tf)                # sqrt of quadrature weights
+        w_j = ca.DM(np.sqrt(model.r_over_kt2))
         mg = model.total_mass * model.gravity
         mu, eff, vel = opt.mu, model.effort_limit, model.velocity_limit
         inf = np.inf
-        cons = [
-            # leg spans as squared distances: quadratic in x, so their exact Hessian is cheap
-            ("reach_stance", span2[0, :].T, (opt.reach_min * leg) ** 2, (opt.reach_max * leg) ** 2),
-            ("reach_swing", span2[1, :].T, (opt.reach_min * leg) ** 2, (opt.reach_max * leg) ** 2),
-            ("hip_height", hip_z, opt.hip_height_min_m, opt.hip_height_max_m),
-            ("torque", ca.vec(tau[1:5, :]), -eff, eff),
-            ("joint_speed", ca.vec(qd), -vel, vel),
-            ("normal_force", force[1, :].T - opt.normal_force_margin * mg, 0.0, inf),
-            ("friction_fwd", force[0, :].T - mu * force[1, :].T, -inf, 0.0),
-            ("friction_back", -force[0, :].T - mu * force[1, :].T, -inf, 0.0),
-            ("torso_pitch", th_sol[0, :].T, -opt.torso_pitch_max_rad, opt.torso_pitch_max_rad),
-            ("impulse_normal", lam[1] - opt.min_ground_impulse_ns, 0.0, inf),
-            ("impulse_friction_fwd", lam[0] - mu * lam[1], -inf, 0.0),
-            ("impulse_friction_back", -lam[0] - mu * lam[1], -inf, 0.0),
-        ]
+
+        def downstream(c_torso):
+            """Torques, costs and constraints for a torso solution (Eqs. 29-39)."""
+            th_sol = ca.vertcat(ca.mtimes(Dt[0], c_torso).T, ca.mtimes(Dt[1], c_torso).T,
+                                ca.mtimes(Dt[2], c_torso).T)
+            tau, force, q, qd, qdd = dyn(phi, phid, phidd, th_sol)
+            lam, du, mom_res, v_trailing = model.switch_impulses(q[:, K], qd[:, K], qd[:, 0])
+            # cost: J = J_L + J_H as a sum of squares
+            r_L = ca.vec(ca.mtimes(ca.diag(w_j), tau[1:5, :]) * ca.repmat(w_q.T, 4, 1))
+            r_H = ca.sqrt(W) * du
+            # constraints (name, expr, lb, ub), at every node unless stated
+            cons = [
+                # leg spans as squared distances (quadratic in x)
+                ("reach_stance", span2[0, :].T, (opt.reach_min * leg) ** 2, (opt.reach_max * leg) ** 2),
+                ("reach_swing", span2[1, :].T, (opt.reach_min * leg) ** 2, (opt.reach_max * leg) ** 2),
+                ("hip_height", hip_z, opt.hip_height_min_m, opt.hip_height_max_m),
+                ("torque", ca.vec(tau[1:5, :]), -eff, eff),
+                ("joint_speed", ca.vec(qd), -vel, vel),
+                ("normal_force", force[1, :].T - opt.normal_force_margin * mg, 0.0, inf),
+                ("friction_fwd", force[0, :].T - mu * force[1, :].T, -inf, 0.0),
+                ("friction_back", -force[0, :].T - mu * force[1, :].T, -inf, 0.0),
+                ("torso_pitch", th_sol[0, :].T, -opt.torso_pitch_max_rad, opt.torso_pitch_max_rad),
+                ("impulse_normal", lam[1] - opt.min_ground_impulse_ns, 0.0, inf),
+                ("impulse_friction_fwd", lam[0] - mu * lam[1], -inf, 0.0),
+                ("impulse_friction_back", -lam[0] - mu * lam[1], -inf, 0.0),
+            ]
+            return dict(tau=tau, force=force, q=q, qd=qd, qdd=qdd, lam=lam, du=du, mom_res=mom_res,
+                        v_trailing=v_trailing, J_L=ca.sumsqr(r_L), J_H=ca.sumsqr(r_H),
+                        r=ca.vertcat(r_L, r_H), cons=cons)
+
+        main = downstream(c_sol)
+        tau, force, q, qd, qdd = (main[k] for k in ("tau", "force", "q", "qd", "qdd"))
+        lam, du, mom_res, v_trailing = (main[k] for k in ("lam", "du", "mom_res", "v_trailing"))
+        J_L, J_H, r = main["J_L"], main["J_H"], main["r"]
         g_parts, lbg, ubg, self.constraint_blocks = [], [], [], []
         offset = 0
-        for name, expr, lo, hi in cons:
+        for name, expr, lo, hi in main["cons"]:
             n = expr.numel()
             g_parts.append(expr)
             lbg += [lo] * n
             ubg += [hi] * n
             self.constraint_blocks.append((name, offset, offset + n))
             offset += n
+        # The Hessian of the Lagrangian is taken from the same pipeline with the torso of
+        # ``opt.hessian_newton_steps`` differentiable Newton steps from the linear solution
+        # (0: the linearised torso's curvature; a model of the curvature only -- the gradients
+        # the SQP converges on are exact).
+        second = downstream(newton_plain(c_lin, opt.hessian_newton_steps)) if self.torso == "exact" else main
+        self.f_exact = p[P_FSCALE] * (second["J_L"] + second["J_H"])
+        self.g_exact = ca.vertcat(*[e for _, e, _, _ in second["cons"]])
         g = ca.vertcat(*g_parts)
         self.lbg, self.ubg = np.array(lbg, float), np.array(ubg, float)
         fscale = p[P_FSCALE]
@@ -250,48 +275,70 @@ class FourierTranscription:
 
     # ------------------------------------------------------------------ solver
     def _build_solver(self, progress=None):
-        x, p = self.x_sym, self.p_sym
+        x, p, opt = self.x_sym, self.p_sym, self.options
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", self.g_expr.numel())
         Jr = ca.jacobian(self.r_expr, x)
         # Gauss-Newton for J, plus the exact curvature of the (quadratic) leg-span constraints,
         # which are the ones active at the optimum; the curvature of the other constraints is
-        # neglected as in Gauss-Newton.
-        H = (lam_f * p[P_FSCALE] * 2 * ca.mtimes(Jr.T, Jr)
-             + ca.hessian(ca.dot(lam_g[self.reach_rows], self.reach_expr), x)[0])
+        # neglected as in Gauss-Newton. Robust, but linearly convergent (J's residuals are not
+        # small at the optimum).
+        H_gn = (lam_f * p[P_FSCALE] * 2 * ca.mtimes(Jr.T, Jr)
+                + ca.hessian(ca.dot(lam_g[self.reach_rows], self.reach_expr), x)[0])
+        # The Lagrangian's Hessian with the torso's curvature modelled (see _build_graph),
+        # eigen-clipped in the QP: fast near the optimum, seen to diverge from far away.
+        H_ex = ca.hessian(lam_f * self.f_exact + ca.dot(lam_g, self.g_exact), x)[0]
         nlp = {"x": x, "p": p, "f": self.f_expr, "g": self.g_expr}
-        opt = self.options
+        hess_fn = lambda H, triu=False: ca.Function(
+            "nlp_hess_l", [x, p, lam_f, lam_g], [ca.triu(H) if triu else H],
+            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x" if triu else "hess_gamma_x_x"])
         if self.solver_name == "sqpmethod":
-            hess = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [H],
-                               ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
-            oracles = ("nlp_fg", "nlp_jac_fg", "nlp_hess_l", "nlp_grad")
-            make = lambda cache: ca.nlpsol("fourier_sqp", "sqpmethod", nlp, dict(
-                print_time=False, qpsol=opt.qpsol, qpsol_options=_qpsol_options(opt.qpsol),
-                cache=cache, max_iter=opt.max_iter, tol_pr=opt.constraint_tol * 0.1, tol_du=opt.tol,
-                print_header=opt.verbose, print_iteration=opt.verbose, print_status=opt.verbose,
-                elastic_mode=opt.elastic_mode, error_on_fail=False))
+            oracles = ("nlp_fg", "nlp_jac_fg", "nlp_grad")
+
+            def make(cache, exact, max_iter):
+                return _quiet(lambda: ca.nlpsol("fourier_sqp", "sqpmethod", nlp, dict(
+                    print_time=False, qpsol=opt.qpsol, qpsol_options=_qpsol_options(opt.qpsol),
+                    cache=cache, max_iter=max_iter, tol_pr=opt.constraint_tol * 0.1, tol_du=opt.tol,
+                    print_header=opt.verbose, print_iteration=opt.verbose, print_status=opt.verbose,
+                    elastic_mode=opt.elastic_mode, error_on_fail=False,
+                    convexify_strategy="eigen-clip" if exact else "none")))
+
+            hessians = {"gauss-newton": hess_fn(H_gn), "exact": hess_fn(H_ex)}
         else:
-            hess = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [ca.triu(H)],
-                               ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-            oracles = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
+            oracles = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_grad")
             ipopt = {"print_level": 5 if opt.verbose else 0, "tol": opt.tol,
                      "constr_viol_tol": opt.constraint_tol * 0.1, "max_iter": opt.max_iter * 10,
                      "sb": "yes", "mu_strategy": "adaptive"}
-            make = lambda cache: ca.nlpsol("fourier_ipopt", "ipopt", nlp, dict(
-                print_time=False, cache=cache, ipopt=ipopt, error_on_fail=False))
-        solver = _quiet(lambda: make({"nlp_hess_l": hess}))
+
+            def make(cache, exact, max_iter):
+                return ca.nlpsol("fourier_ipopt", "ipopt", nlp, dict(
+                    print_time=False, cache=cache, ipopt=ipopt, error_on_fail=False))
+
+            hessians = {"gauss-newton": hess_fn(H_gn, triu=True)}
+        probe = make({"nlp_hess_l": hessians["gauss-newton"]}, False, opt.max_iter)
+        shared = {name: probe.get_function(name) for name in oracles}
         self.compiled = False
         if opt.codegen:
-            functions = {name: solver.get_function(name) for name in oracles}
-            compiled = compile_functions(functions, progress=progress)
+            compiled = compile_functions(shared, progress=progress)
+            compiled_h = {k: compile_functions({"nlp_hess_l": h}, progress=progress) for k, h in hessians.items()}
             if compiled is not None:
-                solver = _quiet(lambda: make(compiled))
+                shared, hessians = compiled, {k: v["nlp_hess_l"] for k, v in compiled_h.items()}
                 self.compiled = True
-        self.solver = solver
+        cache = lambda kind: dict(shared, nlp_hess_l=hessians[kind])
+        mode = opt.hessian if self.solver_name == "sqpmethod" else "gauss-newton"
+        if mode == "hybrid":
+            # Gauss-Newton iterations first (robust from far), then the modelled Hessian
+            self.stages = [(make(cache("gauss-newton"), False, opt.gauss_newton_iterations), "gauss-newton"),
+                           (make(cache("exact"), True, opt.max_iter), "exact")]
+            self.fallback = make(cache("gauss-newton"), False, opt.max_iter)
+        else:
+            self.stages = [(make(cache(mode), mode == "exact", opt.max_iter), mode)]
+            self.fallback = None
+        self.solver = self.stages[-1][0]
         # f, grad f, g, jac g in one call, for our own first-order check after a solve
-        fg = ca.Function("fourier_jac_fg", [x, p],
-                         [self.f_expr, ca.gradient(self.f_expr, x), self.g_expr, ca.jacobian(self.g_expr, x)])
-        self.jac_fg_fn = solver.get_function("nlp_jac_fg") if self.solver_name == "sqpmethod" else fg
+        self.jac_fg_fn = shared["nlp_jac_fg"] if "nlp_jac_fg" in shared else ca.Function(
+            "fourier_jac_fg", [x, p],
+            [self.f_expr, ca.gradient(self.f_expr, x), self.g_expr, ca.jacobian(self.g_expr, x)])
 
     # ------------------------------------------------------------------ numbers
     def parameters(self, spec: GaitSpec, swing: SwingPath, fscale: float) -> np.ndarray:
@@ -321,14 +368,44 @@ class FourierTranscription:
         return float(np.max(np.concatenate([[0.0], self.lbg - g, g - self.ubg])))
 
     def solve(self, x0, p, lam_x0=None, lam_g0=None) -> SolveOutcome:
+        """Solve from x0 (and multipliers, if given). With the hybrid Hessian: Gauss-Newton
+        iterations, then the modelled exact Hessian from there; if that stage fails, the
+        Gauss-Newton solver continues from the first stage's point."""
+        total_time, total_iter = 0.0, 0
+        out, start = None, (x0, lam_x0, lam_g0)
+        for i, (solver, kind) in enumerate(self.stages):
+            out = self._run(solver, p, *start)
+            total_time += out.solve_time_s
+            total_iter += max(out.iterations, 0)
+            if self.converged(out):
+                break
+            if i + 1 < len(self.stages):
+                first = out
+                start = (out.x, out.lam_x, out.lam_g)
+        if self.fallback is not None and not self.converged(out):
+            out = self._run(self.fallback, p, first.x, first.lam_x, first.lam_g)
+            total_time += out.solve_time_s
+            total_iter += max(out.iterations, 0)
+        out.solve_time_s, out.iterations = total_time, total_iter
+        return out
+
+    def converged(self, out: SolveOutcome) -> bool:
+        return is_converged(out, self.options)
+
+    def _run(self, solver, p, x0, lam_x0=None, lam_g0=None) -> SolveOutcome:
         args = {"x0": x0, "p": p, "lbg": self.lbg, "ubg": self.ubg}
         if lam_x0 is not None and lam_g0 is not None:
             args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
         t0 = time.perf_counter()
-        sol = self.solver(**args)
+        try:
+            sol = solver(**args)
+        except RuntimeError as exc:                 # a solver that throws is a failed attempt
+            return SolveOutcome(np.asarray(x0, float), np.zeros(self.nx), np.zeros(len(self.lbg)), 0,
+                                f"exception: {str(exc).splitlines()[-1][:200]}",
+                                time.perf_counter() - t0, math.inf, math.inf)
         elapsed = time.perf_counter() - t0
         try:
-            stats = self.solver.stats()
+            stats = solver.stats()
         except Exception:  # noqa: BLE001 - sqpmethod's stats() has been seen to throw
             stats = {}
         x = np.asarray(sol["x"], float).ravel()
@@ -339,11 +416,19 @@ class FourierTranscription:
         _, grad, _, jac = self.jac_fg_fn(x, p)
         grad, jac = np.asarray(grad, float).ravel(), np.asarray(jac, float)
         stationarity = float(np.max(np.abs(grad + jac.T @ lam_g + lam_x)))
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(g))):
+            stationarity = math.inf
         return SolveOutcome(x=x, lam_x=lam_x, lam_g=lam_g,
                             iterations=int(stats.get("iter_count", -1)),
                             solver_status=str(stats.get("return_status", "unknown")),
                             solve_time_s=elapsed, stationarity=stationarity,
-                            constraint_violation=self.violation(g))
+                            constraint_violation=self.violation(g) if np.all(np.isfinite(g)) else math.inf)
+
+
+def is_converged(out: SolveOutcome, options: PlannerOptions) -> bool:
+    """Our acceptance test: feasible and first-order stationary (never the solver's word)."""
+    return (math.isfinite(out.stationarity) and out.constraint_violation <= options.constraint_tol
+            and out.stationarity <= 10 * options.tol)
 
 
 def _qpsol_options(name: str) -> dict:

@@ -28,7 +28,7 @@ class PlannerOptions:
     kept at every node up to the end of the step.
     """
 
-    nodes: int = 40                       # Chebyshev-Lobatto intervals (K); K+1 nodes
+    nodes: int = 48                       # Chebyshev-Lobatto intervals (K); K+1 nodes
     newton_steps: int = 4                 # torso BVP Newton steps after the linear solution
     mu: float = 0.6
     normal_force_margin: float = 0.2
@@ -42,6 +42,10 @@ class PlannerOptions:
     tol: float = 1e-4                     # KKT tolerance (stationarity; objective scaled to 1 at the start)
     constraint_tol: float = 1e-6          # a plan is converged only below this violation
     qpsol: str = "qpoases"
+    hessian: str = "hybrid"               # "gauss-newton", "exact" (modelled, eigen-clipped) or
+                                          # "hybrid": Gauss-Newton first, then exact
+    gauss_newton_iterations: int = 6      # first-stage iterations of the hybrid
+    hessian_newton_steps: int = 0         # torso Newton steps seen by the Hessian (0: linear torso)
     elastic_mode: bool = False            # sqpmethod elastic QP (seen to throw here: off)
     codegen: bool = True                  # compile the NLP's functions to C (cached on disk)
     multi_start: int = 1                  # extra perturbed starts when the first fails

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from .fourier_nlp import FourierTranscription, SolveOutcome
+from .fourier_nlp import FourierTranscription, SolveOutcome, is_converged
 from .gait import GaitSpec, GaitSpecError, PlannerOptions
 from .model.dynamics import BipedModel, default_model
 from .plan import Plan
@@ -75,12 +75,7 @@ class Planner:
                 ev0 = tr.evaluate(x0, p)
                 j0 = float(ev0["J_L"].item() + ev0["J_H"].item())
                 p[5] = 1.0 / max(j0, 1e-6) if math.isfinite(j0) else 1.0
-            try:
-                outcome = tr.solve(x0, p, *(lam[:2] if lam else (None, None)))
-            except RuntimeError as exc:             # a solver that throws is a failed attempt
-                outcome = SolveOutcome(x0, np.zeros_like(x0), np.zeros(len(tr.lbg)), 0,
-                                       f"exception: {str(exc).splitlines()[-1][:200]}", 0.0,
-                                       math.inf, math.inf)
+            outcome = tr.solve(x0, p, *(lam[:2] if lam else (None, None)))
             total_time += outcome.solve_time_s
             iterations += max(outcome.iterations, 0)
             if self._converged(outcome):
@@ -112,9 +107,7 @@ class Planner:
         return starts
 
     def _converged(self, out: SolveOutcome) -> bool:
-        opt = self.options
-        return (math.isfinite(out.stationarity) and out.constraint_violation <= opt.constraint_tol
-                and out.stationarity <= 10 * opt.tol)
+        return is_converged(out, self.options)
 
     def _make_plan(self, tr, spec, swing, p, out, solve_time, build_time, iterations, attempts) -> Plan:
         ev = tr.evaluate(out.x, p)

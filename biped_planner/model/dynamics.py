@@ -109,7 +109,7 @@ class BipedModel:
         Returns (points 2x6, coms [5 x (2,)], com_acc [5 x (2,)], phi, phid, phidd).
         """
         L = self.lengths
-        p, pd, pdd = qe[0:2], qde[0:2], qdde[0:2]
+        p, pdd = qe[0:2], qdde[0:2]        # base velocity enters only through the Jacobians
         phi = ca.mtimes(ABS_FROM_REL, qe[2:7])
         phid = ca.mtimes(ABS_FROM_REL, qde[2:7])
         phidd = ca.mtimes(ABS_FROM_REL, qdde[2:7])
