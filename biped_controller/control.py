@@ -1,0 +1,189 @@
+"""The lower-level controller's law (pure: no rclpy).
+
+Two laws, selected by ``ControllerConfig.mode``:
+
+* ``"phase-ct"`` (default) -- phase-indexed computed torque (input-output linearisation on
+  the nominal model, hybrid-zero-dynamics style). Outputs y = q_a - h(s(q)) with q_a the four
+  actuated joints and h the plan re-expressed in the measured phase s (:mod:`.reference`);
+  u = (J_y M^-1 B)^-1 (v + J_y M^-1 h_bias - Jdot_y qd),  v = -Kp y - Kd ydot (per joint).
+  On the planned orbit with the nominal model this u *is* the plan's feed-forward torque; the
+  plan's joint impulses are commanded for each switch.
+  At every step start the output's offset from the (new) reference is blended out over the
+  first part of the step (a cubic in s matching the offset and its rate), so that neither a
+  new plan nor a perturbed impact makes the reference jump.
+* ``"time-pd"`` -- the baseline the notes say falls: the plan's feed-forward torque at the
+  time since touch-down plus a joint PD on the plan's angles at that time.
+
+Units: Kp in 1/s^2 and Kd in 1/s for phase-ct (they shape ydd = v); N m/rad and N m s/rad for
+time-pd.
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from biped_planner.model.dynamics import B_ACT, BipedModel
+from biped_planner.plan import Plan
+
+from .reference import PhaseReference, reference_expression
+
+MODES = ("phase-ct", "time-pd")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    mode: str = "phase-ct"
+    kp: tuple = (1600.0,) * 4           # phase-ct: omega_n = 40 rad/s
+    kd: tuple = (80.0,) * 4             # phase-ct: zeta = 1
+    pd_kp: tuple = (60.0,) * 4          # time-pd baseline (N m/rad)
+    pd_kd: tuple = (4.0,) * 4           # time-pd baseline (N m s/rad); < 9 (1 kHz stability, notes)
+    blend_phase: float = 0.35           # offsets are blended out over s in [0, blend_phase]
+    reference_degree: int = 64
+    safe_damping: float = 2.0           # N m s/rad in safe mode
+    apply_switch_impulses: bool = True
+
+    def validated(self) -> "ControllerConfig":
+        if self.mode not in MODES:
+            raise ValueError(f"mode: unknown {self.mode!r} (one of {', '.join(MODES)})")
+        for name in ("kp", "kd", "pd_kp", "pd_kd"):
+            vals = getattr(self, name)
+            if len(vals) != 4 or not all(np.isfinite(v) and v >= 0 for v in vals):
+                raise ValueError(f"{name}: need 4 finite gains >= 0, got {vals}")
+        if not 0.0 < self.blend_phase <= 1.0:
+            raise ValueError(f"blend_phase: must be in (0, 1], got {self.blend_phase}")
+        return self
+
+
+@functools.lru_cache(maxsize=4)
+def phase_law_function(model: BipedModel, n_coeffs: int) -> ca.Function:
+    """u, y, ydot, s, sdot, h from the state and the reference's coefficients (one CasADi call).
+
+    Inputs: q (5), qd (5), C, C_s, C_ss (4 x n_coeffs), com range (2: c_x at s = 0, 1),
+    kp (4), kd (4), blend (10: offset d0 (4), its s-rate d1 (4), s0, s_b).
+    """
+    q, qd = ca.SX.sym("q", 5), ca.SX.sym("qd", 5)
+    C = [ca.SX.sym(n, 4, n_coeffs) for n in ("c", "c_s", "c_ss")]
+    crange, kp, kd = ca.SX.sym("com_range", 2), ca.SX.sym("kp", 4), ca.SX.sym("kd", 4)
+    blend = ca.SX.sym("blend", 10)
+    d0, d1, s0, sb = blend[0:4], blend[4:8], blend[8], blend[9]
+    s = (model.com(q)[0] - crange[0]) / (crange[1] - crange[0])
+    ss = ca.SX.sym("s")
+    h_s, _, _ = reference_expression(ss, *C)
+    # cubic Hermite offset: value d0, slope d1 at s0; zero value and slope at s_b
+    w = ca.fmin(ca.fmax((ss - s0) / (sb - s0), 0.0), 1.0)
+    L = sb - s0
+    H0 = 2 * w ** 3 - 3 * w ** 2 + 1
+    H1 = (w ** 3 - 2 * w ** 2 + w) * L
+    h_total = h_s + d0 * H0 + d1 * H1
+    y_s = ca.Function("y_of_s", [ss, *C, blend], [h_total])
+    Y = q[1:5] - y_s(s, *C, blend)                      # outputs as functions of q
+    J = ca.jacobian(Y, q)
+    ydot = ca.mtimes(J, qd)
+    Jdot_qd = ca.mtimes(ca.jacobian(ydot, q), qd)
+    M = model.mass_matrix(q)
+    hb = model.bias(q, qd)
+    A = ca.mtimes(J, ca.solve(M, ca.DM(B_ACT)))
+    v = -kp * Y - kd * ydot
+    u = ca.solve(A, v + ca.mtimes(J, ca.solve(M, hb)) - Jdot_qd)
+    sdot = ca.mtimes(ca.jacobian(s, q), qd)
+    return ca.Function("phase_ct_law", [q, qd, *C, crange, kp, kd, blend],
+                       [u, Y, ydot, s, sdot, y_s(s, *C, blend)],
+                       ["q", "qd", "c", "c_s", "c_ss", "com_range", "kp", "kd", "blend"],
+                       ["u", "y", "ydot", "s", "sdot", "h"])
+
+
+@dataclass
+class ControlOutput:
+    u: np.ndarray                 # actuated torques (4), clipped at the effort limit
+    du_switch: np.ndarray         # joint impulses for the coming heel strike (4)
+    reference: np.ndarray         # desired actuated angles (4)
+    error: np.ndarray             # actual - desired (4)
+    error_rate: np.ndarray
+    phase: float
+    mode: str
+
+
+@dataclass
+class WalkingController:
+    """Tracks a plan; a new plan is taken at the next step boundary (with blending)."""
+
+    model: BipedModel
+    plan: Plan
+    config: ControllerConfig = field(default_factory=ControllerConfig)
+
+    def __post_init__(self):
+        self.config = self.config.validated()
+        self.reference = PhaseReference(self.plan, self.config.reference_degree)
+        self._pending: Plan | None = None
+        self._blend = np.zeros(10)
+        self._blend[9] = self.config.blend_phase
+        self.step_start_time = 0.0
+        self.step_index = 0
+        self._law = phase_law_function(self.model, self.config.reference_degree + 1)
+        self._kp, self._kd = np.array(self.config.kp, float), np.array(self.config.kd, float)
+
+    # ------------------------------------------------------------------ plan handling
+    def set_plan(self, plan: Plan) -> None:
+        """Queue a plan; it is taken at the next step boundary."""
+        PhaseReference(plan, self.config.reference_degree)      # validate now (raises)
+        self._pending = plan
+
+    @property
+    def pending(self) -> bool:
+        return self._pending is not None
+
+    def start_step(self, t: float, q, qd, step_index: int) -> bool:
+        """Call at each touch-down (and at start): takes a pending plan, sets the blend so that
+        the reference starts where the robot is. Returns True if a new plan was taken."""
+        taken = False
+        if self._pending is not None:
+            self.plan, self._pending = self._pending, None
+            self.reference = PhaseReference(self.plan, self.config.reference_degree)
+            taken = True
+        self.step_start_time, self.step_index = t, step_index
+        self._blend[:] = 0.0
+        self._blend[9] = self.config.blend_phase
+        if self.config.mode == "phase-ct":
+            out = self._law(q, qd, self.reference.coeffs, self.reference.coeffs_s, self.reference.coeffs_ss,
+                            self._com_range(), self._kp, self._kd, self._blend)
+            y, ydot, s, sdot = (np.asarray(out[i], float).ravel() for i in (1, 2, 3, 4))
+            s0 = float(min(s[0], self.config.blend_phase - 1e-3))
+            self._blend[0:4] = y
+            self._blend[4:8] = ydot / sdot[0] if abs(sdot[0]) > 1e-6 else 0.0
+            self._blend[8] = s0
+            self._blend[9] = self.config.blend_phase
+        return taken
+
+    def _com_range(self):
+        return np.array([self.reference.com_x0, self.reference.com_x1])
+
+    # ------------------------------------------------------------------ the law
+    def compute(self, t: float, q, qd) -> ControlOutput:
+        ref = self.reference
+        limit = self.model.effort_limit
+        if self.config.mode == "phase-ct":
+            u, y, ydot, s, _, h = self._law(q, qd, ref.coeffs, ref.coeffs_s, ref.coeffs_ss,
+                                            self._com_range(), self._kp, self._kd, self._blend)
+            u = np.asarray(u, float).ravel()
+            y, ydot, h = (np.asarray(v, float).ravel() for v in (y, ydot, h))
+            phase = float(s)
+        else:
+            tau_s = float(np.clip(t - self.step_start_time, 0.0, ref.period_s))
+            ev = self.plan.evaluate([tau_s])
+            qa_d, qad_d = ev["q"][0, 1:5], ev["qd"][0, 1:5]
+            u_ff = ev["tau"][0, 1:5]
+            q, qd = np.asarray(q, float), np.asarray(qd, float)
+            y, ydot = q[1:5] - qa_d, qd[1:5] - qad_d
+            u = u_ff - np.array(self.config.pd_kp) * y - np.array(self.config.pd_kd) * ydot
+            h = qa_d
+            phase = tau_s / ref.period_s
+        du = ref.impulse_torques if self.config.apply_switch_impulses else np.zeros(4)
+        return ControlOutput(u=np.clip(u, -limit, limit), du_switch=np.array(du, float), reference=h,
+                             error=y, error_rate=ydot, phase=phase, mode=self.config.mode)
+
+    def safe_output(self, qd) -> np.ndarray:
+        """Damping only (safe mode)."""
+        return -self.config.safe_damping * np.asarray(qd, float)[1:5]
