@@ -14,6 +14,9 @@ PACKAGE_NAME = "biped_locomotion"
 # ROS node executables ("name = module:function"); names must end in "_node".
 NODE_EXECUTABLES = [
     "description_node = biped_planner.nodes.description_node:main",
+    "planner_node = biped_planner.nodes.planner_node:main",
+    "controller_node = biped_controller.nodes.controller_node:main",
+    "plant_node = biped_controller.nodes.plant_node:main",
 ]
 
 CONSOLE_SCRIPTS = ["biped = biped_controller.cli:main"] + NODE_EXECUTABLES

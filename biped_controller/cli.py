@@ -142,10 +142,53 @@ def _cmd_bench(args) -> int:
     raise UsageError(f"what: unknown benchmark {args.what!r}")
 
 
+def _cmd_demo(args) -> int:
+    import math
+
+    import numpy as np
+
+    from .demo import DemoConfig, demo_environment, run_demo, summary_lines, write_json
+
+    for name in ("stride", "period", "push", "mass_scale"):
+        v = getattr(args, name)
+        if v is not None and not math.isfinite(v):
+            raise UsageError(f"{name}: must be finite, got {v}")
+    if args.steps < 1:
+        raise UsageError(f"steps: must be >= 1, got {args.steps}")
+    if args.mass_scale is not None and args.mass_seed is not None:
+        raise UsageError("mass_scale: give --mass-scale or --mass-seed, not both")
+    if args.mass_scale is not None:
+        if args.mass_scale <= 0:
+            raise UsageError(f"mass_scale: must be > 0, got {args.mass_scale}")
+        factors = (args.mass_scale,) * 5
+    elif args.mass_seed is not None:
+        factors = tuple(float(x) for x in np.random.default_rng(args.mass_seed).uniform(0.9, 1.1, 5))
+    else:
+        factors = (1.0,) * 5
+    demo_environment()
+    cfg = DemoConfig(steps=args.steps, stride_m=args.stride, period_s=args.period, mass_factors=factors,
+                     push_ns=args.push or 0.0, push_time_s=args.push_time, mode=args.mode,
+                     replan_stride_m=args.replan_stride, replan_at_step=args.replan_at_step,
+                     eigenvalue=not args.no_eigenvalue)
+    sys.stdout.write(f"biped demo: {args.steps} steps, S = {args.stride} m, t_f = {args.period} s, "
+                     f"link mass factors {[round(f, 3) for f in factors]}"
+                     + (f", push {args.push} N s" if args.push else "") + "\n")
+    result = run_demo(cfg, progress=lambda line: sys.stdout.write(line + "\n"))
+    for line in summary_lines(result):
+        sys.stdout.write(line + "\n")
+    if args.json:
+        write_json(result, args.json)
+        sys.stdout.write(f"wrote {args.json}\n")
+    return 0 if not result["fell"] and result["steps_walked"] >= args.steps else 1
+
+
 # ----------------------------------------------------------------------------- nodes
 #: ``biped node NAME`` -> module with a ``main(args)`` taking ROS arguments.
 NODES = {
     "description": "biped_planner.nodes.description_node",
+    "planner": "biped_planner.nodes.planner_node",
+    "controller": "biped_controller.nodes.controller_node",
+    "plant": "biped_controller.nodes.plant_node",
 }
 
 
@@ -183,6 +226,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("what", choices=["planner"])
     p.add_argument("--repeats", type=int, default=5)
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("demo", help="walk the robot: planner, controller and plant nodes in one process")
+    p.add_argument("--steps", type=int, default=20)
+    p.add_argument("--stride", type=float, default=0.2, metavar="M")
+    p.add_argument("--period", type=float, default=0.6, metavar="S")
+    p.add_argument("--json", metavar="FILE")
+    p.add_argument("--mass-scale", type=float, metavar="X", help="scale every link's mass and inertia")
+    p.add_argument("--mass-seed", type=int, metavar="K", help="seeded factor in [0.9, 1.1] per link")
+    p.add_argument("--push", type=float, metavar="N*S", help="horizontal impulse on the torso")
+    p.add_argument("--push-time", type=float, metavar="S", help="default: the middle of the 5th step")
+    p.add_argument("--mode", default="phase-ct", choices=["phase-ct", "time-pd"])
+    p.add_argument("--replan-stride", type=float, metavar="M", help="request this stride mid-walk")
+    p.add_argument("--replan-at-step", type=int, default=5)
+    p.add_argument("--no-eigenvalue", action="store_true", help="skip the step-to-step map estimate")
+    p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("node", help="run a ROS 2 node (also: ros2 run biped_locomotion <name>_node)")
     p.add_argument("name", choices=sorted(NODES))

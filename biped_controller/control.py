@@ -6,8 +6,10 @@ Two laws, selected by ``ControllerConfig.mode``:
   the nominal model, hybrid-zero-dynamics style). Outputs y = q_a - h(s(q)) with q_a the four
   actuated joints and h the plan re-expressed in the measured phase s (:mod:`.reference`);
   u = (J_y M^-1 B)^-1 (v + J_y M^-1 h_bias - Jdot_y qd),  v = -Kp y - Kd ydot (per joint).
-  On the planned orbit with the nominal model this u *is* the plan's feed-forward torque; the
-  plan's joint impulses are commanded for each switch.
+  On the planned orbit with the nominal model this u *is* the plan's feed-forward torque.
+  The joint impulses for the coming switch are recomputed from the state so that the impact
+  keeps the outputs' rates at zero (:func:`invariant_impulse_function`); on the planned orbit
+  they are the plan's impulses.
   At every step start the output's offset from the (new) reference is blended out over the
   first part of the step (a cubic in s matching the offset and its rate), so that neither a
   new plan nor a perturbed impact makes the reference jump.
@@ -43,7 +45,8 @@ class ControllerConfig:
     blend_phase: float = 0.35           # offsets are blended out over s in [0, blend_phase]
     reference_degree: int = 64
     safe_damping: float = 2.0           # N m s/rad in safe mode
-    apply_switch_impulses: bool = True
+    switch_impulse: str = "invariant"   # "invariant" (recomputed from the state), "plan", "none"
+    max_switch_impulse_nms: float = 1.5
 
     def validated(self) -> "ControllerConfig":
         if self.mode not in MODES:
@@ -52,6 +55,8 @@ class ControllerConfig:
             vals = getattr(self, name)
             if len(vals) != 4 or not all(np.isfinite(v) and v >= 0 for v in vals):
                 raise ValueError(f"{name}: need 4 finite gains >= 0, got {vals}")
+        if self.switch_impulse not in ("invariant", "plan", "none"):
+            raise ValueError(f"switch_impulse: unknown {self.switch_impulse!r} (invariant, plan, none)")
         if not 0.0 < self.blend_phase <= 1.0:
             raise ValueError(f"blend_phase: must be in (0, 1], got {self.blend_phase}")
         return self
@@ -95,6 +100,33 @@ def phase_law_function(model: BipedModel, n_coeffs: int) -> ca.Function:
                        ["u", "y", "ydot", "s", "sdot", "h"])
 
 
+@functools.lru_cache(maxsize=4)
+def invariant_impulse_function(model: BipedModel, n_coeffs: int) -> ca.Function:
+    """Joint impulses that make the coming heel strike keep the outputs' rates at zero.
+
+    If the strike happened at state (q, qd): q+ = R q, qd+ = A qd + B du (the model's impact
+    map, linear in qd and du). The impulses solving J_y(q+) qd+ = 0 (4 equations, 4 unknowns)
+    make the post-impact velocity tangent to the zero dynamics: the impact keeps the
+    hybrid zero dynamics invariant for any speed along it, not only on the planned orbit (where
+    they equal the plan's impulses). Inputs: q, qd (5), the reference coefficients (as the
+    law), com range. Output: du (4).
+    """
+    q, qd = ca.SX.sym("q", 5), ca.SX.sym("qd", 5)
+    du = ca.SX.sym("du", 4)
+    C = [ca.SX.sym(n, 4, n_coeffs) for n in ("c", "c_s", "c_ss")]
+    crange = ca.SX.sym("com_range", 2)
+    q_plus, qd_plus = model.impact_map(q, qd, du)[0:2]
+    A = ca.jacobian(qd_plus, du)                                   # qd+ is affine in du
+    b = ca.substitute(qd_plus, du, ca.SX.zeros(4))
+    qq = ca.SX.sym("qq", 5)
+    s = (model.com(qq)[0] - crange[0]) / (crange[1] - crange[0])
+    h, _, _ = reference_expression(s, *C)
+    Jy = ca.substitute(ca.jacobian(qq[1:5] - h, qq), qq, q_plus)
+    du_star = -ca.solve(ca.mtimes(Jy, A), ca.mtimes(Jy, b))
+    return ca.Function("invariant_impulse", [q, qd, *C, crange], [du_star],
+                       ["q", "qd", "c", "c_s", "c_ss", "com_range"], ["du"])
+
+
 @dataclass
 class ControlOutput:
     u: np.ndarray                 # actuated torques (4), clipped at the effort limit
@@ -123,6 +155,7 @@ class WalkingController:
         self.step_start_time = 0.0
         self.step_index = 0
         self._law = phase_law_function(self.model, self.config.reference_degree + 1)
+        self._impulse = invariant_impulse_function(self.model, self.config.reference_degree + 1)
         self._kp, self._kd = np.array(self.config.kp, float), np.array(self.config.kd, float)
 
     # ------------------------------------------------------------------ plan handling
@@ -180,7 +213,15 @@ class WalkingController:
             u = u_ff - np.array(self.config.pd_kp) * y - np.array(self.config.pd_kd) * ydot
             h = qa_d
             phase = tau_s / ref.period_s
-        du = ref.impulse_torques if self.config.apply_switch_impulses else np.zeros(4)
+        mode = self.config.switch_impulse
+        if mode == "invariant" and self.config.mode == "phase-ct":
+            du = np.asarray(self._impulse(q, qd, ref.coeffs, ref.coeffs_s, ref.coeffs_ss,
+                                          self._com_range()), float).ravel()
+            du = np.clip(du, -self.config.max_switch_impulse_nms, self.config.max_switch_impulse_nms)
+        elif mode == "none":
+            du = np.zeros(4)
+        else:
+            du = ref.impulse_torques
         return ControlOutput(u=np.clip(u, -limit, limit), du_switch=np.array(du, float), reference=h,
                              error=y, error_rate=ydot, phase=phase, mode=self.config.mode)
 

@@ -36,7 +36,7 @@ class PhaseReference:
         tf = plan.period_s
         dense_t = np.linspace(0.0, tf, 2001)
         ev = plan.evaluate(dense_t)
-        cx, vx = ev["com"][:, 0], None
+        cx = ev["com"][:, 0]
         self.com_x0, self.com_x1 = float(cx[0]), float(cx[-1])
         span = self.com_x1 - self.com_x0
         s_dense = (cx - self.com_x0) / span

@@ -1,0 +1,100 @@
+"""The closed loop without ROS: plant + controller stepped in one Python loop (pure).
+
+Used for the step-to-step (Poincare) map's eigenvalue, for ``biped bench loop`` (the same loop
+with and without ROS) and for tests of the control law. The ROS nodes run the same cores.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from biped_planner.model.dynamics import BipedModel
+from biped_planner.plan import Plan
+
+from .control import ControllerConfig, WalkingController
+from .plant import Plant, PlantConfig
+
+
+@dataclass
+class LoopResult:
+    steps: int
+    fell: bool
+    fall_reason: str
+    sim_time_s: float
+    wall_time_s: float
+    errors: np.ndarray                      # [n_ticks, 4] output errors (rad)
+    post_impact_states: list = field(default_factory=list)   # (q, qd) after each strike
+    step_times: list = field(default_factory=list)
+
+    @property
+    def rms_error_rad(self) -> np.ndarray:
+        return np.sqrt(np.mean(self.errors ** 2, axis=0)) if len(self.errors) else np.full(4, np.nan)
+
+
+def start_state(plan: Plan):
+    ev = plan.evaluate([0.0])
+    return ev["q"][0].copy(), ev["qd"][0].copy()
+
+
+def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
+             controller_config: ControllerConfig | None = None, model: BipedModel | None = None,
+             control_period_s: float = 1e-3, q0=None, qd0=None, max_time_s: float | None = None,
+             plant: Plant | None = None) -> LoopResult:
+    """Walk ``steps`` steps (or until a fall / max_time_s) from the plan's start (or q0, qd0)."""
+    model = model or plan.evaluator().model
+    plant = plant or Plant(plant_config or PlantConfig())
+    ctl = WalkingController(model, plan, controller_config or ControllerConfig())
+    if q0 is None:
+        q0, qd0 = start_state(plan)
+    plant.reset(q0, qd0, "left")
+    ctl.start_step(0.0, plant.q, plant.qd, 0)
+    max_time_s = max_time_s if max_time_s is not None else 3.0 * plan.period_s * (steps + 1)
+    errors, posts, times = [], [], []
+    wall0 = time.perf_counter()
+    while plant.step_index < steps and not plant.fallen and plant.t < max_time_s:
+        out = ctl.compute(plant.t, plant.q, plant.qd)
+        errors.append(out.error)
+        events = plant.advance(out.u, out.du_switch, control_period_s)
+        for ev in events:
+            if ev.kind == "heel_strike" and not plant.fallen:
+                posts.append((plant.q.copy(), plant.qd.copy()))
+                times.append(ev.time_s)
+                ctl.start_step(plant.t, plant.q, plant.qd, plant.step_index)
+    return LoopResult(steps=plant.step_index, fell=plant.fallen, fall_reason=plant.fall_reason,
+                      sim_time_s=plant.t, wall_time_s=time.perf_counter() - wall0,
+                      errors=np.array(errors), post_impact_states=posts, step_times=times)
+
+
+def step_map_eigenvalue(plan: Plan, controller_config: ControllerConfig | None = None,
+                        plant_config: PlantConfig | None = None, warmup_steps: int = 6,
+                        eps: float = 1e-6) -> tuple[float, np.ndarray]:
+    """Dominant eigenvalue of the step-to-step map of the nominal closed loop.
+
+    The Poincare section is just after the heel strike. The loop first walks ``warmup_steps``
+    steps to settle on its periodic orbit x*, then the map P (post-impact state -> next
+    post-impact state) is differentiated by central finite differences along each of the 10
+    state directions. Returns (|lambda|_max, eigenvalues).
+    """
+    plant = Plant(plant_config or PlantConfig())
+    settle = run_loop(plan, warmup_steps, controller_config=controller_config, plant=plant)
+    if settle.fell or not settle.post_impact_states:
+        raise RuntimeError(f"the nominal loop fell while settling: {settle.fall_reason}")
+    q_star, qd_star = settle.post_impact_states[-1]
+    x_star = np.concatenate([q_star, qd_star])
+
+    def P(x):
+        r = run_loop(plan, 1, controller_config=controller_config, plant=plant, q0=x[:5], qd0=x[5:])
+        if r.fell or not r.post_impact_states:
+            raise RuntimeError(f"a perturbed step fell: {r.fall_reason}")
+        q, qd = r.post_impact_states[0]
+        return np.concatenate([q, qd])
+
+    J = np.zeros((10, 10))
+    for i in range(10):
+        e = np.zeros(10)
+        e[i] = eps
+        J[:, i] = (P(x_star + e) - P(x_star - e)) / (2 * eps)
+    lam = np.linalg.eigvals(J)
+    return float(np.max(np.abs(lam))), lam

@@ -1,0 +1,149 @@
+"""``biped demo``: planner, controller and plant nodes in one process, one executor, over topics.
+
+The nodes are the same classes ``ros2 run`` starts; here they share an executor (and a ROS
+context of their own). The plant runs in lockstep, so the run is deterministic. Progress: a
+line per step. The summary (and ``--json``) reports steps walked, falls, RMS tracking error
+per joint, the dominant eigenvalue of the nominal loop's step-to-step map (finite differences,
+without ROS), sim and wall time, and the plans used.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from biped_planner.model.params import ACTUATED_JOINTS
+
+
+@dataclass
+class DemoConfig:
+    steps: int = 20
+    stride_m: float = 0.2
+    period_s: float = 0.6
+    mass_factors: tuple = (1.0,) * 5
+    push_ns: float = 0.0
+    push_time_s: float | None = None          # default: the middle of the 5th step
+    mode: str = "phase-ct"
+    replan_stride_m: float | None = None      # publish a GaitRequest with this stride ...
+    replan_at_step: int = 5                   # ... when this step starts
+    eigenvalue: bool = True
+    wall_timeout_s: float = 600.0
+    extra_plant_params: dict = field(default_factory=dict)
+
+
+def run_demo(cfg: DemoConfig, progress=print) -> dict:
+    import rclpy
+    from biped_msgs.msg import GaitRequest
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from biped_planner.nodes.planner_node import PlannerNode
+
+    from .nodes.controller_node import ControllerNode
+    from .nodes.plant_node import PlantNode
+
+    push_time = cfg.push_time_s if cfg.push_time_s is not None else 4.5 * cfg.period_s
+    context = rclpy.Context()
+    rclpy.init(context=context, args=[])
+    sim = [Parameter("use_sim_time", value=True)]
+    try:
+        planner = PlannerNode(context=context, parameter_overrides=sim + [
+            Parameter("stride_m", value=float(cfg.stride_m)), Parameter("period_s", value=float(cfg.period_s))])
+        controller = ControllerNode(context=context, parameter_overrides=sim + [Parameter("mode", value=cfg.mode)])
+        plant_params = [Parameter("mass_factors", value=[float(x) for x in cfg.mass_factors]),
+                        Parameter("inertia_factors", value=[float(x) for x in cfg.mass_factors]),
+                        Parameter("push_impulse_ns", value=float(cfg.push_ns)),
+                        Parameter("push_time_s", value=float(push_time) if cfg.push_ns else -1.0)]
+        plant_params += [Parameter(k, value=v) for k, v in cfg.extra_plant_params.items()]
+        plant = PlantNode(context=context, parameter_overrides=plant_params)
+        executor = SingleThreadedExecutor(context=context)
+        for n in (planner, controller, plant):
+            executor.add_node(n)
+        request_pub = controller.create_publisher(GaitRequest, "/biped/gait_request", 10)
+        wall0 = time.perf_counter()
+        sim_wall0 = None
+        last_step, replanned = -1, False
+        while rclpy.ok(context=context):
+            executor.spin_once(timeout_sec=0.05)
+            if plant.started and sim_wall0 is None:
+                sim_wall0 = time.perf_counter()
+            p = plant.plant
+            if p.step_index != last_step and plant.started:
+                last_step = p.step_index
+                if last_step > 0:
+                    progress(f"step {last_step:3d}  t = {p.t:6.3f} s  stance {p.stance_leg:<5}  "
+                             f"x = {p.stance_foot_x:6.3f} m  plan S = {controller.controller.plan.spec.stride_m} m")
+                if cfg.replan_stride_m and last_step == cfg.replan_at_step and not replanned:
+                    req = GaitRequest(stride_m=float(cfg.replan_stride_m), period_s=float(cfg.period_s),
+                                      request_id=f"replan-S{cfg.replan_stride_m}")
+                    request_pub.publish(req)
+                    replanned = True
+                    progress(f"step {last_step:3d}: published GaitRequest stride {cfg.replan_stride_m} m")
+            if p.fallen or p.step_index >= cfg.steps:
+                break
+            if time.perf_counter() - wall0 > cfg.wall_timeout_s:
+                progress("demo: wall-clock timeout")
+                break
+        wall = time.perf_counter() - (sim_wall0 or wall0)
+        p = plant.plant
+        errors = np.array(controller.errors) if controller.errors else np.zeros((0, 4))
+        rms = np.sqrt(np.mean(errors ** 2, axis=0)) if len(errors) else np.full(4, np.nan)
+        strides = [e for e in plant.events if e.kind == "heel_strike"]
+        result = {
+            "steps_walked": int(p.step_index), "fell": bool(p.fallen), "fall_reason": p.fall_reason,
+            "rms_tracking_error_rad": dict(zip(ACTUATED_JOINTS, (float(x) for x in rms))),
+            "sim_time_s": float(p.t), "wall_time_s": float(wall),
+            "real_time_factor": float(p.t / wall) if wall > 0 else float("nan"),
+            "plans_used": int(controller.plans_taken), "replans_requested": int(controller.replans_requested),
+            "planner_answers": int(planner.answers),
+            "messages_per_topic": dict(plant.messages_sent),
+            "step_times_s": [float(e.time_s) for e in strides],
+            "stance_foot_x_m": [float(x) for x in getattr(plant, "footholds", [])],
+            "config": {"steps": cfg.steps, "stride_m": cfg.stride_m, "period_s": cfg.period_s,
+                       "mass_factors": list(cfg.mass_factors), "push_ns": cfg.push_ns,
+                       "push_time_s": push_time if cfg.push_ns else None, "mode": cfg.mode},
+        }
+        plan = controller.controller.plan if controller.controller else None
+        for n in (planner, controller, plant):
+            executor.remove_node(n)
+            n.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    if cfg.eigenvalue and plan is not None:
+        from .closed_loop import step_map_eigenvalue
+
+        try:
+            lam, _ = step_map_eigenvalue(plan)
+            result["step_map_eigenvalue"] = lam
+        except RuntimeError as exc:
+            result["step_map_eigenvalue"] = None
+            result["step_map_error"] = str(exc)
+    return result
+
+
+def summary_lines(r: dict) -> list[str]:
+    rms = ", ".join(f"{k} {np.degrees(v):.3f}" for k, v in r["rms_tracking_error_rad"].items())
+    lines = [f"walked {r['steps_walked']} steps" + (f", FELL: {r['fall_reason']}" if r["fell"] else ", no fall"),
+             f"RMS tracking error (deg): {rms}",
+             f"sim {r['sim_time_s']:.2f} s in {r['wall_time_s']:.2f} s wall: {r['real_time_factor']:.2f}x real time",
+             f"plans used {r['plans_used']}, replans requested {r['replans_requested']}"]
+    if "step_map_eigenvalue" in r:
+        lam = r["step_map_eigenvalue"]
+        lines.append(f"step-to-step map, dominant |eigenvalue|: {lam:.3f}" if lam is not None
+                     else f"step-to-step map: {r.get('step_map_error')}")
+    return lines
+
+
+def write_json(r: dict, path) -> None:
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(r, indent=1))
+
+
+def demo_environment():
+    """Environment defaults for a self-contained graph on this machine (platform notes)."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")

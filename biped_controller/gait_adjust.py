@@ -1,0 +1,65 @@
+"""Adjustment of the gait parameters (phase, stride, period) from the measured walk (pure).
+
+The paper's lower controller adjusts the gait parameters of the trajectory. Here:
+
+* phase -- measured, not timed: the controller's reference is indexed by s(q), which the
+  touch-down resets (so a step that runs slow or fast keeps its reference);
+* period -- the period in use is the measured duration of the last step (exponential average);
+* stride -- from the measured forward speed v = (stride walked) / (measured period) against the
+  plan's S / t_f: the stride wanted for the coming steps is S + k (v - v_plan) t_f (longer steps
+  when pushed forward, shorter when slowed), kept within [stride_min, stride_max].
+  When the wanted stride or the measured period differ from the plan in use by more than the
+  thresholds for ``persist_steps`` touch-downs in a row, :meth:`GaitAdjuster.on_touchdown`
+  returns a new (stride, period) to request from the planner.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class AdjustConfig:
+    gain: float = 0.5
+    stride_min_m: float = 0.1
+    stride_max_m: float = 0.3
+    period_min_s: float = 0.4
+    period_max_s: float = 0.9
+    stride_threshold_m: float = 0.03
+    period_threshold_s: float = 0.08
+    persist_steps: int = 2
+    smoothing: float = 0.5            # weight of the newest step in the period average
+
+
+class GaitAdjuster:
+    def __init__(self, stride_m: float, period_s: float, config: AdjustConfig | None = None):
+        self.config = config or AdjustConfig()
+        self.plan_stride_m, self.plan_period_s = stride_m, period_s
+        self.period_in_use_s = period_s
+        self.stride_wanted_m = stride_m
+        self._streak = 0
+        self._requested = None
+
+    def set_plan(self, stride_m: float, period_s: float):
+        self.plan_stride_m, self.plan_period_s = stride_m, period_s
+        self._streak = 0
+        self._requested = None
+
+    def on_touchdown(self, step_duration_s: float, stride_walked_m: float):
+        """Update from one completed step; returns (stride_m, period_s) to request, or None."""
+        c = self.config
+        if step_duration_s <= 0:
+            return None
+        a = c.smoothing
+        self.period_in_use_s = a * step_duration_s + (1 - a) * self.period_in_use_s
+        v = stride_walked_m / step_duration_s
+        v_plan = self.plan_stride_m / self.plan_period_s
+        wanted = self.plan_stride_m + c.gain * (v - v_plan) * self.plan_period_s
+        self.stride_wanted_m = min(max(wanted, c.stride_min_m), c.stride_max_m)
+        period = min(max(self.period_in_use_s, c.period_min_s), c.period_max_s)
+        off = (abs(self.stride_wanted_m - self.plan_stride_m) > c.stride_threshold_m
+               or abs(period - self.plan_period_s) > c.period_threshold_s)
+        self._streak = self._streak + 1 if off else 0
+        if self._streak >= c.persist_steps and self._requested is None:
+            self._requested = (round(self.stride_wanted_m, 4), round(period, 4))
+            return self._requested
+        return None

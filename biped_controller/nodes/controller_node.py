@@ -1,0 +1,212 @@
+"""controller_node: the lower level, a thin ROS shell around :class:`WalkingController`.
+
+Topics
+  sub  /biped/gait_plan       biped_msgs/GaitPlan (transient_local): a new plan is taken at the
+                              next step boundary, blended in
+  sub  /joint_states, /biped/contact  the robot's state; a (joint_states, contact) pair with the
+                              same stamp triggers one control step
+  pub  /biped/command         biped_msgs/JointCommand, stamp = the state it answers
+  pub  /biped/walker_state    biped_msgs/WalkerState at the control rate
+  pub  /biped/gait_request    biped_msgs/GaitRequest when the gait adjustment asks for a replan
+Parameters: mode (phase-ct | time-pd), kp, kd, pd_kp, pd_kd (4 each), state_timeout_s (wall
+clock: without state for longer, safe mode = damping only), params_file (the nominal model),
+adjust (bool), adjust_gain, stride/period thresholds.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from biped_msgs.msg import ContactState, GaitPlan, GaitRequest, JointCommand, WalkerState
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from biped_planner.model.dynamics import BipedModel
+from biped_planner.model.joints import chain_effort_to_physical, PHYSICAL_JOINTS
+from biped_planner.model.params import ACTUATED_JOINTS, load_params
+from biped_planner.nodes.messages import chain_state_from_joint_state, plan_from_msg, request_from_spec
+
+from ..control import ControllerConfig, WalkingController
+from ..gait_adjust import AdjustConfig, GaitAdjuster
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+ACTUATED_PHYSICAL = ("left_hip", "left_knee", "right_hip", "right_knee")
+_ACT_INDEX = [PHYSICAL_JOINTS.index(n) for n in ACTUATED_PHYSICAL]
+
+
+def physical_efforts(u_chain4, stance_leg) -> np.ndarray:
+    """Actuated physical efforts (ACTUATED_PHYSICAL order) from chain efforts (4)."""
+    return chain_effort_to_physical(np.concatenate([[0.0], u_chain4]), stance_leg)[_ACT_INDEX]
+
+
+class ControllerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("controller", **kwargs)
+        d = ControllerConfig()
+        self.config = ControllerConfig(
+            mode=self.declare_parameter("mode", d.mode).value,
+            kp=tuple(self.declare_parameter("kp", list(d.kp)).value),
+            kd=tuple(self.declare_parameter("kd", list(d.kd)).value),
+            pd_kp=tuple(self.declare_parameter("pd_kp", list(d.pd_kp)).value),
+            pd_kd=tuple(self.declare_parameter("pd_kd", list(d.pd_kd)).value)).validated()
+        self.state_timeout_s = float(self.declare_parameter("state_timeout_s", 2.0).value)
+        params_file = self.declare_parameter("params_file", "").value
+        self.adjust_enabled = bool(self.declare_parameter("adjust", True).value)
+        a = AdjustConfig()
+        self.adjust_config = AdjustConfig(
+            gain=float(self.declare_parameter("adjust_gain", a.gain).value),
+            stride_threshold_m=float(self.declare_parameter("stride_threshold_m", a.stride_threshold_m).value),
+            period_threshold_s=float(self.declare_parameter("period_threshold_s", a.period_threshold_s).value))
+        self.model = BipedModel(load_params(params_file or None))
+        self.controller: WalkingController | None = None
+        self.adjuster: GaitAdjuster | None = None
+        self.pub_cmd = self.create_publisher(JointCommand, "/biped/command", STATE_QOS)
+        self.pub_state = self.create_publisher(WalkerState, "/biped/walker_state", STATE_QOS)
+        self.pub_request = self.create_publisher(GaitRequest, "/biped/gait_request", STATE_QOS)
+        self.create_subscription(GaitPlan, "/biped/gait_plan", self._on_plan, LATCHED)
+        self.create_subscription(JointState, "/joint_states", self._on_joint_states, STATE_QOS)
+        self.create_subscription(ContactState, "/biped/contact", self._on_contact, STATE_QOS)
+        self.create_timer(0.1, self._watchdog, clock=rclpy.clock.Clock())   # wall clock
+        self._js: JointState | None = None
+        self._contact: ContactState | None = None
+        self._last_state_wall = time.monotonic()
+        self._step_index = None
+        self._touchdown = None          # (sim time, stance foot x) of the last touch-down
+        self.mode = WalkerState.MODE_WALKING
+        self.reason = "waiting for a plan"
+        self.plans_taken = 0
+        self.replans_requested = 0
+        self.errors = []                # (step_index, error (4)) per control step
+
+    # ------------------------------------------------------------------ inputs
+    def _on_plan(self, msg: GaitPlan):
+        if not msg.success:
+            return
+        try:
+            plan = plan_from_msg(msg, self.model)
+            if self.controller is None:
+                self.controller = WalkingController(self.model, plan, self.config)
+                self.adjuster = GaitAdjuster(plan.spec.stride_m, plan.spec.period_s, self.adjust_config)
+                self.plans_taken = 1
+                self.reason = ""
+            else:
+                self.controller.set_plan(plan)
+        except ValueError as exc:
+            self.get_logger().error(f"plan '{msg.request_id}' not usable: {exc}")
+
+    def _on_joint_states(self, msg):
+        self._js = msg
+        self._try_step()
+
+    def _on_contact(self, msg):
+        self._contact = msg
+        self._try_step()
+
+    def _try_step(self):
+        js, c = self._js, self._contact
+        if js is None or c is None or js.header.stamp != c.header.stamp:
+            return
+        self._js = None
+        self._last_state_wall = time.monotonic()
+        if self.mode == WalkerState.MODE_SAFE:
+            self.mode, self.reason = WalkerState.MODE_WALKING, "state is back"
+        self.control(js, c)
+
+    # ------------------------------------------------------------------ control step
+    def control(self, js: JointState, c: ContactState):
+        q, qd = chain_state_from_joint_state(js, c.stance_leg)
+        t = js.header.stamp.sec + 1e-9 * js.header.stamp.nanosec
+        cmd = JointCommand()
+        cmd.header.stamp = js.header.stamp
+        cmd.joint_names = list(ACTUATED_PHYSICAL)
+        cmd.step_index = c.step_index
+        if c.fallen:
+            self.mode, self.reason = WalkerState.MODE_STOPPED, f"robot fell: {c.fall_reason}"
+        if self.controller is None or self.mode != WalkerState.MODE_WALKING:
+            u = np.zeros(4) if self.controller is None else self.controller.safe_output(qd)
+            cmd.effort = physical_efforts(u, c.stance_leg).tolist()
+            cmd.switch_impulse = [0.0] * 4
+            self.pub_cmd.publish(cmd)
+            self._publish_state(js.header.stamp, c, q, qd, None, u)
+            return
+        if self._step_index != c.step_index:
+            self._on_touchdown(t, q, qd, c)
+        out = self.controller.compute(t, q, qd)
+        cmd.effort = physical_efforts(out.u, c.stance_leg).tolist()
+        cmd.switch_impulse = physical_efforts(out.du_switch, c.stance_leg).tolist()
+        self.pub_cmd.publish(cmd)
+        self.errors.append(out.error)
+        self._publish_state(js.header.stamp, c, q, qd, out, out.u)
+
+    def _on_touchdown(self, t, q, qd, c: ContactState):
+        first = self._step_index is None
+        self._step_index = c.step_index
+        if self.controller.start_step(t, q, qd, c.step_index):
+            self.plans_taken += 1
+            spec = self.controller.plan.spec
+            self.adjuster.set_plan(spec.stride_m, spec.period_s)
+            self.get_logger().info(f"step {c.step_index}: took plan '{spec.request_id}' (S = {spec.stride_m} m)")
+        if not first and self._touchdown is not None and self.adjust_enabled:
+            t0, x0 = self._touchdown
+            wanted = self.adjuster.on_touchdown(t - t0, c.stance_foot_x_m - x0)
+            if wanted is not None:
+                spec = self.controller.plan.spec.replace(stride_m=wanted[0], period_s=wanted[1],
+                                                         request_id=f"adjust-{c.step_index}")
+                self.pub_request.publish(request_from_spec(spec))
+                self.replans_requested += 1
+                self.get_logger().info(f"gait adjustment: requesting S = {wanted[0]} m, t_f = {wanted[1]} s")
+        self._touchdown = (t, c.stance_foot_x_m)
+
+    def _publish_state(self, stamp, c, q, qd, out, u):
+        msg = WalkerState()
+        msg.header.stamp = stamp
+        msg.joint_names = list(ACTUATED_JOINTS)
+        fb = JointTrajectoryPoint(positions=q[1:5].tolist(), velocities=qd[1:5].tolist())
+        msg.feedback = fb
+        msg.output = JointTrajectoryPoint(effort=[float(x) for x in u])
+        if out is not None:
+            msg.reference = JointTrajectoryPoint(positions=[float(x) for x in out.reference])
+            msg.error = JointTrajectoryPoint(positions=[float(x) for x in out.error],
+                                             velocities=[float(x) for x in out.error_rate])
+            msg.phase = float(out.phase)
+        msg.step_index = c.step_index
+        msg.stance_leg = c.stance_leg
+        if self.controller is not None:
+            msg.stride_m = float(self.controller.plan.spec.stride_m)
+            msg.period_s = float(self.adjuster.period_in_use_s)
+        msg.fallen = bool(c.fallen)
+        msg.mode = self.mode
+        msg.reason = self.reason
+        self.pub_state.publish(msg)
+
+    def _watchdog(self):
+        if self.mode == WalkerState.MODE_WALKING and self.controller is not None \
+                and time.monotonic() - self._last_state_wall > self.state_timeout_s:
+            self.mode = WalkerState.MODE_SAFE
+            self.reason = f"no state for {self.state_timeout_s:g} s (wall clock): damping only"
+            self.get_logger().warning(self.reason)
+            if self._contact is not None:
+                c = self._contact
+                self._publish_state(c.header.stamp, c, np.zeros(5), np.zeros(5), None, np.zeros(4))
+
+
+def main(args=None):
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = ControllerNode()
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,229 @@
+"""plant_node: the simulated robot, a thin ROS shell around :class:`biped_controller.plant.Plant`.
+
+Topics
+  pub  /clock                 rosgraph_msgs/Clock        sim time, every control period
+  pub  /joint_states          sensor_msgs/JointState     left_*/right_* hips, knees, passive ankles
+  pub  /biped/imu             sensor_msgs/Imu            torso orientation, rate, specific force
+  pub  /biped/contact         biped_msgs/ContactState    stance leg, contacts, step, fall
+  pub  /robot_description     std_msgs/String            two-leg URDF (transient_local)
+  sub  /biped/command         biped_msgs/JointCommand    efforts + impulses for the coming strike
+  sub  /biped/effort_controller/commands std_msgs/Float64MultiArray (free-running mode only;
+                              [left_hip, left_knee, right_hip, right_knee] efforts, no impulses)
+  sub  /biped/gait_plan       biped_msgs/GaitPlan        the first plan sets the initial state
+Lockstep (default, deterministic): the plant advances one control period only when the
+command answering its latest state (same stamp) has arrived; sim time stops meanwhile, so the
+timeout (re-publish the state) is on the wall clock. Free-running: it advances on a wall timer
+with the latest command.
+Parameters: control_period_s, internal_step_s, mu, lockstep, lockstep_timeout_s,
+mass_factors, inertia_factors (5 each), push_impulse_ns, push_time_s (< 0: none),
+impulse_spread_s, noise_position_rad, noise_velocity_radps, noise_seed, delay_periods,
+params_file.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from biped_msgs.msg import ContactState, GaitPlan, JointCommand
+from builtin_interfaces.msg import Time
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from biped_planner.model.joints import PHYSICAL_JOINTS, physical_to_chain
+from biped_planner.model.urdf import biped_urdf
+from biped_planner.nodes.messages import plan_from_msg
+
+from ..plant import Plant, PlantConfig
+from .controller_node import ACTUATED_PHYSICAL
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def stamp_of(t: float) -> Time:
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def chain_from_physical_actuated(values4, stance_leg: str) -> np.ndarray:
+    """Chain actuated values (4) from [left_hip, left_knee, right_hip, right_knee]."""
+    full = np.zeros(6)
+    for name, v in zip(ACTUATED_PHYSICAL, values4):
+        full[PHYSICAL_JOINTS.index(name)] = v
+    return physical_to_chain(full, stance_leg)[1:5]
+
+
+class PlantNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("plant", **kwargs)
+        d = PlantConfig()
+        dp = lambda name, default: self.declare_parameter(name, default).value
+        push_time = float(dp("push_time_s", -1.0))
+        self.config = PlantConfig(
+            internal_step_s=float(dp("internal_step_s", d.internal_step_s)), mu=float(dp("mu", d.mu)),
+            mass_factors=tuple(float(x) for x in dp("mass_factors", list(d.mass_factors))),
+            inertia_factors=tuple(float(x) for x in dp("inertia_factors", list(d.inertia_factors))),
+            push_impulse_ns=float(dp("push_impulse_ns", 0.0)),
+            push_time_s=push_time if push_time >= 0 else None,
+            impulse_spread_s=float(dp("impulse_spread_s", d.impulse_spread_s)),
+            params_path=dp("params_file", "") or None)
+        self.control_period_s = float(dp("control_period_s", 1e-3))
+        self.lockstep = bool(dp("lockstep", True))
+        self.lockstep_timeout_s = float(dp("lockstep_timeout_s", 1.0))
+        self.noise = (float(dp("noise_position_rad", 0.0)), float(dp("noise_velocity_radps", 0.0)))
+        self.rng = np.random.default_rng(int(dp("noise_seed", 0)))
+        self.delay = collections.deque(maxlen=int(dp("delay_periods", 0)) + 1)
+        self.plant = Plant(self.config)
+        self.started = False
+        self.pub_clock = self.create_publisher(Clock, "/clock", 10)
+        self.pub_js = self.create_publisher(JointState, "/joint_states", STATE_QOS)
+        self.pub_imu = self.create_publisher(Imu, "/biped/imu", STATE_QOS)
+        self.pub_contact = self.create_publisher(ContactState, "/biped/contact", STATE_QOS)
+        self.pub_desc = self.create_publisher(String, "/robot_description", LATCHED)
+        self.pub_desc.publish(String(data=biped_urdf(self.plant.params)))
+        self.create_subscription(JointCommand, "/biped/command", self._on_command, STATE_QOS)
+        self.create_subscription(Float64MultiArray, "/biped/effort_controller/commands", self._on_effort, 10)
+        self.create_subscription(GaitPlan, "/biped/gait_plan", self._on_plan, LATCHED)
+        self._u, self._du = np.zeros(4), np.zeros(4)
+        self._last_publish_wall = time.monotonic()
+        self.events = []
+        self.messages_sent = collections.Counter()
+        wall = rclpy.clock.Clock()
+        if self.lockstep:
+            self.create_timer(0.05, self._lockstep_watchdog, clock=wall)
+        else:
+            self.create_timer(self.control_period_s, self._free_tick, clock=wall)
+
+    # ------------------------------------------------------------------ start
+    def _on_plan(self, msg: GaitPlan):
+        if self.started or not msg.success:
+            return
+        plan = plan_from_msg(msg)
+        ev = plan.evaluate([0.0])
+        self.plant.reset(ev["q"][0], ev["qd"][0], "left")
+        self.started = True
+        self.get_logger().info(f"starting from plan '{msg.request_id}' (S = {msg.stride_m} m)")
+        self.publish_state()
+
+    # ------------------------------------------------------------------ commands
+    def _on_command(self, msg: JointCommand):
+        if not self.started or self.plant.fallen:
+            return
+        if self.lockstep and msg.header.stamp != self._state_stamp:
+            return                                      # answers an older state
+        try:
+            self._u = self._chain(msg.joint_names, msg.effort)
+            self._du = self._chain(msg.joint_names, msg.switch_impulse) if len(msg.switch_impulse) else np.zeros(4)
+        except ValueError as exc:
+            self.get_logger().error(f"bad command: {exc}")
+            return
+        if self.lockstep:
+            self.tick()
+
+    def _on_effort(self, msg: Float64MultiArray):
+        if self.lockstep:
+            return
+        if len(msg.data) != 4 or not all(math.isfinite(x) for x in msg.data):
+            self.get_logger().error("effort command: need 4 finite values [left_hip, left_knee, right_hip, right_knee]")
+            return
+        self._u = chain_from_physical_actuated(msg.data, self.plant.stance_leg)
+        self._du = np.zeros(4)
+
+    def _chain(self, names, values) -> np.ndarray:
+        if len(names) != len(values):
+            raise ValueError(f"{len(names)} joint names for {len(values)} values")
+        by_name = dict(zip(names, values))
+        missing = [n for n in ACTUATED_PHYSICAL if n not in by_name]
+        if missing:
+            raise ValueError(f"missing joints {missing}")
+        vals = [float(by_name[n]) for n in ACTUATED_PHYSICAL]
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError("non-finite value")
+        return chain_from_physical_actuated(vals, self.plant.stance_leg)
+
+    # ------------------------------------------------------------------ stepping
+    def tick(self):
+        events = self.plant.advance(self._u, self._du, self.control_period_s)
+        for ev in events:
+            self.events.append(ev)
+            if ev.kind == "fall":
+                self.get_logger().warning(f"fall at t = {ev.time_s:.3f} s: {ev.reason}")
+        self.publish_state()
+
+    def _free_tick(self):
+        if self.started and not self.plant.fallen:
+            self.tick()
+
+    def _lockstep_watchdog(self):
+        if self.started and time.monotonic() - self._last_publish_wall > self.lockstep_timeout_s:
+            self.publish_state()                        # a lost message must not stall the loop
+
+    # ------------------------------------------------------------------ sensors
+    def publish_state(self):
+        p = self.plant
+        stamp = stamp_of(p.t)
+        self._state_stamp = stamp
+        self._last_publish_wall = time.monotonic()
+        self._publish(self.pub_clock, Clock(clock=stamp), "/clock")
+        names, pos, vel, eff = p.physical_joint_state()
+        self.delay.append((stamp, pos.copy(), vel.copy(), eff.copy(), self._contact_msg(stamp)))
+        d_stamp, d_pos, d_vel, d_eff, contact = self.delay[0]
+        contact.header.stamp = stamp
+        if self.noise[0] > 0 or self.noise[1] > 0:
+            d_pos = d_pos + self.rng.normal(0.0, self.noise[0], 6)
+            d_vel = d_vel + self.rng.normal(0.0, self.noise[1], 6)
+        self._publish(self.pub_contact, contact, "/biped/contact")
+        imu = p.imu()
+        m = Imu()
+        m.header.stamp, m.header.frame_id = stamp, "torso"
+        half = 0.5 * imu["pitch_rad"]
+        m.orientation.w, m.orientation.y = math.cos(half), math.sin(half)
+        m.angular_velocity.y = imu["pitch_rate_radps"]
+        m.linear_acceleration.x, m.linear_acceleration.z = (float(v) for v in imu["specific_force_mps2"])
+        self._publish(self.pub_imu, m, "/biped/imu")
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = list(names)
+        js.position, js.velocity, js.effort = d_pos.tolist(), d_vel.tolist(), d_eff.tolist()
+        self._publish(self.pub_js, js, "/joint_states")
+
+    def _contact_msg(self, stamp) -> ContactState:
+        p = self.plant
+        c = p.contact_state()
+        msg = ContactState()
+        msg.header.stamp = stamp
+        msg.stance_leg = p.stance_leg
+        msg.left_in_contact, msg.right_in_contact = bool(c["left"]), bool(c["right"])
+        msg.step_index = int(p.step_index)
+        msg.ground_force = [float(x) for x in c["ground_force_n"]]
+        msg.stance_foot_x_m = float(p.stance_foot_x)
+        msg.fallen, msg.fall_reason = bool(p.fallen), p.fall_reason
+        return msg
+
+    def _publish(self, pub, msg, topic):
+        pub.publish(msg)
+        self.messages_sent[topic] += 1
+
+
+def main(args=None):
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = PlantNode()
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,608 @@
+"""The simulated robot ("plant"): the true five-link biped, integrated with RK4, with heel
+strikes, a push, contact checks and fall detection. Pure Python (numpy + the project's CasADi
+model); a thin ROS node wraps it.
+
+One-model rule: no dynamics is written here. The plant only calls the functions of
+:class:`biped_planner.model.dynamics.BipedModel` (``rk4_step``, ``forward_dynamics``,
+``ground_reaction``, ``points``, ``swing_foot_velocity``, ``impact_map``, ``mass_matrix``,
+``torso_com_jacobian``, ``com_velocity``), some of them composed into fused CasADi functions
+for speed. The plant's model is the *true* one, built from ``RobotParams.with_factors`` with
+the mismatch factors of :class:`PlantConfig`; the controller keeps the nominal model.
+
+Integration (``advance``): torques held over the call, RK4 substeps of ``internal_step_s``
+(the last one shortened to end exactly at the requested duration). The substeps are evaluated
+in blocks of ``block_substeps`` by ONE fused CasADi function (compiled to C when a compiler
+is available) that also returns, at each substep end, the swing foot's position and vertical
+velocity, the stance ground force, the heights of the hip, the knees and the head, and a flag
+that is nonzero when anything happened (a swing-foot crossing or a fall condition). A block
+whose flags are all zero is accepted as is; otherwise the first flagged substep is handled:
+a heel strike is located inside it by the Illinois (regula falsi) method on a shortened RK4
+step from the substep's start, to ``|z_swing| < guard_tolerance_m``.
+
+Sign conventions (ROS): x forward, z up, angles and moments about +y,
+``(r x F)_y = r_z F_x - r_x F_z``. The chain coordinates are rooted at the current stance
+foot, which sits at ``(stance_foot_x, 0)`` in the world.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import casadi as ca
+import numpy as np
+
+from biped_planner.model.dynamics import POINT_NAMES, RELABEL, BipedModel
+from biped_planner.model.joints import (PHYSICAL_JOINTS, chain_effort_to_physical,
+                                        chain_to_physical, other_leg)
+from biped_planner.model.params import RobotParams, load_params
+
+__all__ = ["PlantConfig", "Plant", "PlantEvent", "FALL_REASONS"]
+
+#: Every reason string a fall can carry.
+FALL_REASONS = ("hip too low", "torso on the ground", "knee on the ground", "stance foot lifting",
+                "stance foot slipping", "slip at heel strike", "trailing foot pushed into the ground",
+                "slip at push", "solver divergence")
+
+# Rows of the fused function's output (one column per substep end).
+_Q, _QD = slice(0, 5), slice(5, 10)
+_SWX, _SWZ, _SWVZ, _FX, _FZ, _HIPZ, _SKNZ, _WKNZ, _HEADZ, _FLAG, _CUM, _CHK = range(10, 22)
+_NPAR = 5      # mu, hip_min_height_m, head_min_height_m, knee_min_height_m, max_joint_rate_radps
+
+
+@dataclass
+class PlantConfig:
+    """Every parameter of the plant (SI units in the names)."""
+
+    #: RK4 substep (s); the last substep of an advance() is shortened to hit its duration.
+    internal_step_s: float = 2.5e-4
+    #: Coulomb friction coefficient of the ground (stance foot and heel strike).
+    mu: float = 0.8
+    #: Model mismatch: factors on each chain link's mass / inertia (paper's links 1..5).
+    mass_factors: tuple = (1.0,) * 5
+    inertia_factors: tuple = (1.0,) * 5
+    #: Horizontal impulse on the torso CoM (N s, +x forward) at sim time push_time_s.
+    push_impulse_ns: float = 0.0
+    push_time_s: Optional[float] = None
+    #: The push's friction-cone check uses the impulsive base reaction of the pinned chain plus
+    #: the stance ground force at the push times this window (s); 0 (default): the purely
+    #: impulsive check. Note: the impulsive reaction is linear in P, so with 0 the verdict does
+    #: not depend on the push's size, only on its sign and the configuration; its normal part
+    #: is small (a few % of |P|) and negative for a backward push in most configurations.
+    push_contact_window_s: float = 0.05
+    #: 0: the commanded joint impulses du act inside the impact map (ideal impulsive motors).
+    #: > 0: the impact is passive, and du is delivered afterwards as torque pulses du/T during
+    #: T = impulse_spread_s seconds, added to the commanded torques and capped by the effort
+    #: limit ("what finite motors do").
+    impulse_spread_s: float = 0.0
+    #: Fall thresholds: hip height, head (torso tip) height, knee height (m).
+    hip_min_height_m: float = 0.2
+    head_min_height_m: float = 0.05
+    knee_min_height_m: float = 0.0
+    #: Any |qd| above this (or a non-finite state) is a solver divergence.
+    max_joint_rate_radps: float = 100.0
+    #: Heel strike: located to |z_swing| < guard_tolerance_m (at most guard_max_iterations).
+    guard_tolerance_m: float = 1e-10
+    guard_max_iterations: int = 100
+    #: The swing foot must be ahead of the stance foot by more than this to strike (m).
+    strike_min_ahead_m: float = 0.0
+    #: End the control period at a heel strike, so that the controller answers the post-impact
+    #: state at once (a foot switch triggering a control update). False: the period runs on
+    #: with the pre-impact torques, relabelled, on the same motors (measured: with the default
+    #: plan those torques leave ~1.5 N of normal force just after the strike, and the robot
+    #: slips within 5 steps).
+    stop_at_heel_strike: bool = True
+    #: After an impact the trailing foot's vertical velocity must be >= -this (m/s).
+    trailing_foot_tolerance_mps: float = 1e-6
+    #: Substeps per fused CasADi call (4 = one 1 ms control period at the default step).
+    block_substeps: int = 4
+    #: Compile the fused functions to C (disk-cached; falls back to the CasADi VM).
+    compile: bool = True
+    #: Robot parameter file (None: Table 1).
+    params_path: Optional[str] = None
+
+    def __post_init__(self):
+        def positive(name):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
+        for name in ("internal_step_s", "mu", "max_joint_rate_radps", "guard_tolerance_m",
+                     "trailing_foot_tolerance_mps"):
+            positive(name)
+        for name in ("impulse_spread_s", "push_contact_window_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name}: must be a finite number >= 0, got {v!r}")
+        if not math.isfinite(self.push_impulse_ns):
+            raise ValueError(f"push_impulse_ns: must be finite, got {self.push_impulse_ns!r}")
+        if self.push_time_s is not None and not (math.isfinite(self.push_time_s) and self.push_time_s >= 0):
+            raise ValueError(f"push_time_s: must be >= 0 or None, got {self.push_time_s!r}")
+        if int(self.block_substeps) < 1:
+            raise ValueError(f"block_substeps: must be >= 1, got {self.block_substeps!r}")
+        self.mass_factors = tuple(float(x) for x in self.mass_factors)
+        self.inertia_factors = tuple(float(x) for x in self.inertia_factors)
+
+
+@dataclass
+class PlantEvent:
+    """Something that happened inside advance().
+
+    kind: ``"heel_strike"``, ``"push"`` or ``"fall"``. For a heel strike, ``stance_leg`` and
+    ``step_index`` are the new ones, ``q_minus``/``qd_minus`` the located pre-impact state
+    (old labels), ``q_plus``/``qd_plus`` the relabelled post-impact state, ``joint_impulse_nms``
+    the joint impulses applied inside the impact map (old labels; zeros when spread), and
+    ``pulse_torque_nm`` the torque pulse (new labels) delivered for ``pulse_duration_s``
+    afterwards when impulse_spread_s > 0. ``ground_impulse_ns`` is the impulse of the ground
+    on the (new) stance foot [x, z]; for a push, the base reaction impulse of the pinned chain
+    (and q/qd minus/plus the state just before/after the push's velocity jump).
+    """
+
+    kind: str
+    time_s: float
+    step_index: int
+    stance_leg: str
+    reason: str = ""
+    ground_impulse_ns: Optional[np.ndarray] = None
+    trailing_foot_velocity_mps: Optional[np.ndarray] = None
+    joint_impulse_nms: Optional[np.ndarray] = None
+    commanded_joint_impulse_nms: Optional[np.ndarray] = None
+    pulse_torque_nm: Optional[np.ndarray] = None
+    pulse_duration_s: float = 0.0
+    q_minus: Optional[np.ndarray] = None
+    qd_minus: Optional[np.ndarray] = None
+    q_plus: Optional[np.ndarray] = None
+    qd_plus: Optional[np.ndarray] = None
+    swing_foot_height_m: float = float("nan")
+    push_impulse_ns: float = 0.0
+
+
+# ------------------------------------------------------------------------- fused functions
+def _fused_block(model: BipedModel, n: int) -> ca.Function:
+    """n RK4 substeps of the model with diagnostics at each substep end.
+
+    Input x = [q(5), qd(5), u(4), dt(n), mu, hip_min, head_min, knee_min, qd_max]; output
+    Y (22 x n): rows q, qd, swing foot x, z, vz, ground force Fx, Fz, hip z, stance knee z,
+    swing knee z, head z, flag (> 0 when a crossing or a fall condition holds at this substep),
+    the cumulative flag (> 0 when any substep so far is flagged) and sum(q) + sum(qd) (not
+    finite when the state is not).
+    """
+    x = ca.SX.sym("x", 14 + n + _NPAR)
+    q, qd, u = x[0:5], x[5:10], x[10:14]
+    dts = x[14:14 + n]
+    mu, hip_min, head_min, knee_min, qd_max = (x[14 + n + i] for i in range(_NPAR))
+    z_prev = model.points(q)[1, 5]
+    cols = []
+    cum = 0
+    for k in range(n):
+        q, qd = model.rk4_step(q, qd, u, dts[k])
+        qdd = model.forward_dynamics(q, qd, u)
+        force = model.ground_reaction(q, qd, qdd)
+        pts = model.points(q)
+        vz = model.swing_foot_velocity(q, qd)[1]
+        z = pts[1, 5]
+        cross = (z_prev > 0) * (z <= 0) * (vz < 0) * (pts[0, 5] > 0)
+        fall = ((force[1] <= 0) + (ca.fabs(force[0]) > mu * force[1]) + (pts[1, 2] < hip_min)
+                + (pts[1, 3] < head_min) + (pts[1, 1] < knee_min) + (pts[1, 4] < knee_min)
+                + ca.sum1(ca.fabs(qd) > qd_max))
+        flag = cross + fall
+        cum = cum + flag
+        cols.append(ca.vertcat(q, qd, pts[0, 5], z, vz, force, pts[1, 2], pts[1, 1], pts[1, 4],
+                               pts[1, 3], flag, cum, ca.sum1(q) + ca.sum1(qd)))
+        z_prev = z
+    return ca.Function(f"plant_block{n}", [x], [ca.horzcat(*cols)], {"cse": True})
+
+
+def _probe(model: BipedModel) -> ca.Function:
+    """One RK4 step of length s: x = [q, qd, u, s] -> [q(5), qd(5), swing x, z, vz]."""
+    x = ca.SX.sym("x", 15)
+    q, qd = model.rk4_step(x[0:5], x[5:10], x[10:14], x[14])
+    pts = model.points(q)
+    vz = model.swing_foot_velocity(q, qd)[1]
+    return ca.Function("plant_probe", [x], [ca.vertcat(q, qd, pts[0, 5], pts[1, 5], vz)], {"cse": True})
+
+
+def _sensors(model: BipedModel) -> ca.Function:
+    """x = [q, qd, u] -> [qdd(5), ground force(2), torso CoM acceleration(2), points(12, x/z
+    per point), swing foot velocity(2)]."""
+    x = ca.SX.sym("x", 14)
+    q, qd, u = x[0:5], x[5:10], x[10:14]
+    qdd = model.forward_dynamics(q, qd, u)
+    force = model.ground_reaction(q, qd, qdd)
+    jac = model.torso_com_jacobian(q)
+    vel = ca.mtimes(jac, qd)
+    acc = ca.mtimes(jac, qdd) + ca.mtimes(ca.jacobian(vel, q), qd)
+    pts = model.points(q)
+    return ca.Function("plant_sensors", [x], [ca.vertcat(qdd, force, acc, ca.vec(pts),
+                                                          model.swing_foot_velocity(q, qd))],
+                       {"cse": True})
+
+
+def _col(y) -> np.ndarray:
+    return np.asarray(y, dtype=float).reshape(-1)
+
+
+class _Buffered:
+    """A single-input, single-output CasADi Function evaluated on fixed numpy buffers.
+
+    ``x`` (the input's nonzeros) is written by the caller, ``call()`` evaluates and ``y`` (the
+    output, column-major, shape ``(rows, cols)``) holds the result. Uses CasADi's
+    FunctionBuffer (a few microseconds per call instead of tens) when available.
+    """
+
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+        self.x = np.zeros(fn.nnz_in(0))
+        self._ybuf = np.zeros(fn.nnz_out(0))
+        rows, cols = fn.size_out(0)
+        self.y = self._ybuf.reshape(cols, rows).T          # a view: column-major
+        try:
+            self._fb, self._eval = fn.buffer()
+            self._fb.set_arg(0, memoryview(self.x))
+            self._fb.set_res(0, memoryview(self._ybuf))
+        except Exception:                                   # older CasADi: plain calls
+            self._fb = None
+
+    def call(self) -> np.ndarray:
+        if self._fb is not None:
+            self._eval()
+        else:
+            self._ybuf[:] = np.asarray(self.fn(self.x), dtype=float).reshape(-1, order="F")
+        return self.y
+
+
+class Plant:
+    """The simulated biped. State: chain coordinates ``q``, ``qd`` of the current stance leg."""
+
+    def __init__(self, config: PlantConfig | None = None, params: RobotParams | None = None):
+        self.config = config if config is not None else PlantConfig()
+        cfg = self.config
+        base = params if params is not None else load_params(cfg.params_path)
+        self.params = base.with_factors(cfg.mass_factors, cfg.inertia_factors)
+        self.model = BipedModel(self.params)          # the TRUE model
+        self.effort_limit_nm = float(self.model.effort_limit)
+        n = int(cfg.block_substeps)
+        self._n = n
+        self._block_sx = _fused_block(self.model, n)
+        self._probe_sx = _probe(self.model)
+        self._sensors_sx = _sensors(self.model)
+        self._par = np.array([cfg.mu, cfg.hip_min_height_m, cfg.head_min_height_m,
+                              cfg.knee_min_height_m, cfg.max_joint_rate_radps])
+        self._use(self._block_sx, self._probe_sx, self._sensors_sx)
+        self._compiled = None if cfg.compile else False
+        # relabel of generalised forces (old labels -> new): tau_new = RELABEL^-T tau_old
+        self._force_relabel = np.linalg.inv(RELABEL).T
+        self.reset(np.zeros(5), np.zeros(5))
+
+    # ------------------------------------------------------------------ set-up
+    @property
+    def compiled(self) -> bool:
+        """True once the fused functions run as compiled C."""
+        return bool(self._compiled)
+
+    def prepare(self) -> bool:
+        """Compile the fused functions now (else on the first advance()); True if compiled."""
+        self._ensure_compiled()
+        return self.compiled
+
+    def _ensure_compiled(self):
+        if self._compiled is not None:
+            return
+        self._compiled = False
+        try:
+            from biped_planner.compiled import compile_functions
+            fns = compile_functions({f.name(): f for f in (self._block_sx, self._probe_sx, self._sensors_sx)})
+        except Exception:                               # no working compiler: keep the VM
+            fns = None
+        if fns:
+            self._use(*(fns[f.name()] for f in (self._block_sx, self._probe_sx, self._sensors_sx)))
+            self._compiled = True
+
+    def _use(self, block: ca.Function, probe: ca.Function, sensors: ca.Function):
+        self._block, self._probe, self._sensors = _Buffered(block), _Buffered(probe), _Buffered(sensors)
+        self._block.x[14 + self._n:] = self._par
+
+    def reset(self, q, qd, stance_leg: str = "left", t_s: float = 0.0):
+        """Start from chain state (q, qd) with ``stance_leg`` on the ground at world x = 0."""
+        other_leg(stance_leg)  # validates
+        self.q = np.asarray(q, dtype=float).reshape(5).copy()
+        self.qd = np.asarray(qd, dtype=float).reshape(5).copy()
+        self.stance_leg = stance_leg
+        self.step_index = 0
+        self.t = float(t_s)
+        self.fallen = False
+        self.fall_reason = ""
+        self.stance_foot_x = 0.0
+        self.u_applied = np.zeros(4)
+        self.events: list[PlantEvent] = []
+        self._push_done = self.config.push_time_s is None or self.config.push_impulse_ns == 0.0
+        self._pulse = np.zeros(4)
+        self._pulse_end = -math.inf
+        s = self._sensor_values(np.zeros(4))
+        self._force_x, self._force_z = (float(v) for v in s["force"])
+        self._swing_z = float(s["points"][1, 5])
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def ground_force(self) -> np.ndarray:
+        """Force of the ground on the stance foot [x, z] (N) at the last substep end."""
+        return np.array([self._force_x, self._force_z])
+
+    def saturate(self, u) -> np.ndarray:
+        """Torques clipped to the effort limit (both signs)."""
+        lim = self.effort_limit_nm
+        return np.minimum(np.maximum(np.asarray(u, dtype=float).reshape(4), -lim), lim)
+
+    def advance(self, u, du_switch=None, duration_s: float = 1e-3) -> list[PlantEvent]:
+        """Integrate for ``duration_s`` with torques ``u`` (4, saturated at the effort limit)
+        held; ``du_switch`` (4, N m s) are the joint impulses applied at a heel strike inside
+        this call. Both are in the chain labels of the stance leg at the call's start; after a
+        strike inside the call the same physical motors keep their torques (relabelled, see
+        :meth:`relabel_torques`). Returns the events (heel strikes, push, fall) in order.
+        Once fallen, does nothing and returns []."""
+        if self.fallen:
+            return []
+        self._ensure_compiled()
+        u_cmd = self.saturate(u)
+        du = np.zeros(4) if du_switch is None else np.asarray(du_switch, dtype=float).reshape(4)
+        duration_s = float(duration_s)
+        if not (math.isfinite(duration_s) and duration_s >= 0):
+            raise ValueError(f"duration_s: must be a finite number >= 0, got {duration_s!r}")
+        t_end = self.t + duration_s
+        eps = 1e-12
+        out: list[PlantEvent] = []
+        cfg = self.config
+        while not self.fallen:
+            if not self._push_done and cfg.push_time_s <= self.t + eps:
+                out.extend(self._apply_push())
+                continue
+            if t_end - self.t <= eps:
+                break
+            seg_end = t_end
+            if not self._push_done and cfg.push_time_s < seg_end:
+                seg_end = cfg.push_time_s
+            pulsing = self.t < self._pulse_end - eps
+            if pulsing:
+                seg_end = min(seg_end, self._pulse_end)
+                u_app = self.saturate(u_cmd + self._pulse)
+            else:
+                u_app = u_cmd
+            ev = self._segment(u_app, seg_end - self.t, du)
+            if ev is None:
+                self.t = seg_end                             # snap: no drift of the clock
+                continue
+            out.append(ev)
+            if ev.kind == "heel_strike":
+                if cfg.stop_at_heel_strike:
+                    # the foot switch triggers a control update: the period ends here, at the
+                    # strike, and the next command applies from this instant
+                    self.events.extend(out)
+                    return out
+                # the torques stay on the same physical motors: relabel them to the new chain
+                u_cmd = self.relabel_torques(u_cmd)
+                du = np.zeros(4)                             # the impulses were spent
+        if not self.fallen:
+            self.t = t_end
+        self.events.extend(out)
+        return out
+
+    def _segment(self, u: np.ndarray, T: float, du: np.ndarray) -> Optional[PlantEvent]:
+        """Integrate T seconds with u held; stop at the first heel strike or fall."""
+        h = self.config.internal_step_s
+        n_sub = max(1, int(math.ceil(T / h - 1e-9)))
+        dts = np.full(n_sub, h)
+        dts[-1] = T - (n_sub - 1) * h
+        t_seg = self.t
+        ends = np.cumsum(dts).tolist()                    # substep end times from t_seg
+        self.u_applied = u
+        N = self._n
+        blk_fn = self._block
+        x = blk_fn.x
+        x[10:14] = u
+        for start in range(0, n_sub, N):
+            stop = min(start + N, n_sub)
+            m = stop - start
+            x[0:5] = self.q
+            x[5:10] = self.qd
+            x[14:14 + m] = dts[start:stop]
+            if m < N:
+                x[14 + m:14 + N] = 0.0                     # padded substeps: dt = 0, no change
+            Y = blk_fn.call()
+            j = m - 1
+            chk = Y[_CHK, j]
+            if Y[_CUM, j] == 0.0 and chk - chk == 0.0:    # nothing happened, state finite
+                self.q = Y[_Q, j].copy()
+                self.qd = Y[_QD, j].copy()
+                self.t = t_seg + ends[stop - 1]
+                self._force_x, self._force_z = float(Y[_FX, j]), float(Y[_FZ, j])
+                self._swing_z = float(Y[_SWZ, j])
+                continue
+            # something happened: handle the first flagged (or non-finite) substep
+            Y = Y[:, :m].copy()
+            bad = (Y[_FLAG] != 0) | ~np.isfinite(Y[0:10]).all(axis=0)
+            k = int(np.flatnonzero(bad)[0])
+            t0 = t_seg + (ends[start + k - 1] if start + k > 0 else 0.0)
+            q0 = Y[_Q, k - 1] if k > 0 else self.q
+            qd0 = Y[_QD, k - 1] if k > 0 else self.qd
+            z0 = Y[_SWZ, k - 1] if k > 0 else self._swing_z
+            col = Y[:, k]
+            if (z0 > 0 and col[_SWZ] <= 0 and col[_SWVZ] < 0
+                    and col[_SWX] > self.config.strike_min_ahead_m):
+                return self._heel_strike(q0, qd0, u, t0, float(dts[start + k]), z0, col, du)
+            self.q, self.qd = col[_Q].copy(), col[_QD].copy()
+            self.t = t_seg + ends[start + k]
+            self._force_x, self._force_z = float(col[_FX]), float(col[_FZ])
+            self._swing_z = float(col[_SWZ])
+            return self._fall(self._fall_reason(col))
+        return None
+
+    def relabel_torques(self, u_old) -> np.ndarray:
+        """Actuated torques (4) in the chain labels after a heel strike, for the same physical
+        motors: generalised forces map as tau_new = RELABEL^-T tau_old (a signed permutation)."""
+        return (self._force_relabel @ np.concatenate([[0.0], np.asarray(u_old, float)]))[1:]
+
+    def _fall_reason(self, col: np.ndarray) -> str:
+        cfg = self.config
+        if not np.isfinite(col).all() or np.any(np.abs(col[_QD]) > cfg.max_joint_rate_radps):
+            return "solver divergence"
+        if col[_FZ] <= 0:
+            return "stance foot lifting"
+        if abs(col[_FX]) > cfg.mu * col[_FZ]:
+            return "stance foot slipping"
+        if col[_HIPZ] < cfg.hip_min_height_m:
+            return "hip too low"
+        if col[_HEADZ] < cfg.head_min_height_m:
+            return "torso on the ground"
+        if min(col[_SKNZ], col[_WKNZ]) < cfg.knee_min_height_m:
+            return "knee on the ground"
+        return "solver divergence"          # a flag without a readable reason
+
+    def _fall(self, reason: str, **extra) -> PlantEvent:
+        self.fallen = True
+        self.fall_reason = reason
+        return PlantEvent("fall", self.t, self.step_index, self.stance_leg, reason=reason, **extra)
+
+    def _locate(self, q0, qd0, u, dt, z0, z1):
+        """Illinois method for the swing-foot crossing in a substep of length dt."""
+        tol = self.config.guard_tolerance_m
+        probe = self._probe
+        x = probe.x
+        x[0:5], x[5:10], x[10:14] = q0, qd0, u
+        a, fa, b, fb = 0.0, float(z0), float(dt), float(z1)
+        best = None
+        side = 0
+        for _ in range(self.config.guard_max_iterations):
+            s = (a * fb - b * fa) / (fb - fa) if fb != fa else 0.5 * (a + b)
+            if not (a < s < b):
+                s = 0.5 * (a + b)
+            x[14] = s
+            r = probe.call()[:, 0].copy()
+            fs = r[11]
+            best = (s, r)
+            if abs(fs) < tol or b - a < 1e-15:
+                break
+            if fs > 0:
+                a, fa = s, fs
+                if side == +1:
+                    fb *= 0.5
+                side = +1
+            else:
+                b, fb = s, fs
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+        return best
+
+    def _heel_strike(self, q0, qd0, u, t0, dt, z0, col, du) -> PlantEvent:
+        cfg = self.config
+        s, r = self._locate(q0, qd0, u, dt, z0, col[_SWZ])
+        q_minus, qd_minus = r[0:5].copy(), r[5:10].copy()
+        self.t = float(t0 + s)
+        spread = cfg.impulse_spread_s > 0
+        du_map = np.zeros(4) if spread else du
+        qp, qdp, lam, vtr, _ = self.model.impact_map(q_minus, qd_minus, du_map)
+        qp, qdp, lam, vtr = _col(qp), _col(qdp), _col(lam), _col(vtr)
+        extra = dict(ground_impulse_ns=lam, trailing_foot_velocity_mps=vtr, joint_impulse_nms=du_map,
+                     commanded_joint_impulse_nms=du.copy(), q_minus=q_minus, qd_minus=qd_minus,
+                     q_plus=qp, qd_plus=qdp, swing_foot_height_m=float(r[11]))
+        if not (lam[1] > 0 and abs(lam[0]) <= cfg.mu * lam[1]):
+            self.q, self.qd = q_minus, qd_minus
+            return self._fall("slip at heel strike", **extra)
+        if vtr[1] < -cfg.trailing_foot_tolerance_mps:
+            self.q, self.qd = q_minus, qd_minus
+            return self._fall("trailing foot pushed into the ground", **extra)
+        self.stance_foot_x += float(r[10])
+        self.q, self.qd = qp, qdp
+        self.stance_leg = other_leg(self.stance_leg)
+        self.step_index += 1
+        pulse, T = None, 0.0
+        if spread:
+            T = cfg.impulse_spread_s
+            pulse = self.saturate(self.relabel_torques(du) / T)
+            self._pulse, self._pulse_end = pulse, self.t + T
+        else:
+            self._pulse, self._pulse_end = np.zeros(4), -math.inf
+        self.u_applied = self.relabel_torques(u)
+        s2 = self._sensor_values(self.u_applied)
+        self._force_x, self._force_z = (float(v) for v in s2["force"])
+        self._swing_z = float(s2["points"][1, 5])
+        return PlantEvent("heel_strike", self.t, self.step_index, self.stance_leg,
+                          pulse_torque_nm=pulse, pulse_duration_s=T, **extra)
+
+    # ------------------------------------------------------------------ push
+    def push_response(self, impulse_ns: float, q=None):
+        """Velocity jump and base reaction impulse of the pinned chain for a horizontal impulse
+        on the torso CoM: dqd = M^-1 J^T [P, 0]; ground impulse = m dv_com - [P, 0]."""
+        q = self.q if q is None else np.asarray(q, float)
+        M = np.asarray(self.model.mass_matrix(q), float)
+        J = np.asarray(self.model.torso_com_jacobian(q), float)
+        dqd = np.linalg.solve(M, J.T @ np.array([impulse_ns, 0.0]))
+        dv = _col(self.model.com_velocity(q, dqd))
+        ground = self.model.total_mass * dv - np.array([impulse_ns, 0.0])
+        return dqd, ground
+
+    def _apply_push(self) -> list[PlantEvent]:
+        cfg = self.config
+        self._push_done = True
+        P = cfg.push_impulse_ns
+        dqd, lam = self.push_response(P)
+        lam_check = lam + cfg.push_contact_window_s * self._sensor_values(self.u_applied)["force"]
+        qd_minus = self.qd.copy()
+        self.qd = self.qd + dqd
+        out = [PlantEvent("push", self.t, self.step_index, self.stance_leg, ground_impulse_ns=lam,
+                          push_impulse_ns=P, q_minus=self.q.copy(), qd_minus=qd_minus,
+                          q_plus=self.q.copy(), qd_plus=self.qd.copy())]
+        if not (lam_check[1] >= 0 and abs(lam_check[0]) <= cfg.mu * lam_check[1]):
+            out.append(self._fall("slip at push", ground_impulse_ns=lam, push_impulse_ns=P))
+        return out
+
+    # ------------------------------------------------------------------ sensors
+    def _sensor_values(self, u) -> dict:
+        sens = self._sensors
+        sens.x[0:5], sens.x[5:10], sens.x[10:14] = self.q, self.qd, u
+        v = sens.call()[:, 0].copy()
+        return {"qdd": v[0:5], "force": v[5:7], "torso_acc": v[7:9],
+                "points": v[9:21].reshape(6, 2).T, "swing_vel": v[21:23]}
+
+    def points(self, world: bool = True) -> dict:
+        """Named points (x, z) of the chain; in the world frame (stance foot at stance_foot_x)
+        or, with world=False, relative to the stance foot."""
+        P = np.asarray(self.model.points(self.q), dtype=float)     # 2 x 6
+        off = np.array([self.stance_foot_x if world else 0.0, 0.0])
+        return {name: P[:, i] + off for i, name in enumerate(POINT_NAMES)}
+
+    def physical_joint_state(self):
+        """(names, positions, velocities, efforts) of the six physical joints (PHYSICAL_JOINTS
+        order) for the current stance leg; efforts are the applied (saturated) torques."""
+        pos = chain_to_physical(self.q, self.stance_leg)
+        vel = chain_to_physical(self.qd, self.stance_leg)
+        eff = chain_effort_to_physical(np.concatenate([[0.0], self.u_applied]), self.stance_leg)
+        return list(PHYSICAL_JOINTS), pos, vel, eff
+
+    def imu(self) -> dict:
+        """Torso pitch phi3 = q1+q2+q3 (rad about +y, positive = leaning forward), its rate, and
+        the torso CoM's linear acceleration in world x/z (from qdd with the applied torques);
+        ``specific_force_mps2`` = acceleration - gravity, what an accelerometer reads (world x/z),
+        ``specific_force_torso_mps2`` the same in the torso frame (rotated by the pitch)."""
+        s = self._sensor_values(self.u_applied)
+        acc = s["torso_acc"]
+        pitch = float(self.q[:3].sum())
+        f = acc + np.array([0.0, self.model.gravity])
+        c, sn = math.cos(pitch), math.sin(pitch)
+        return {"pitch_rad": pitch, "pitch_rate_radps": float(self.qd[:3].sum()),
+                "linear_acceleration_mps2": acc, "specific_force_mps2": f,
+                # the same specific force in the torso frame (x forward, z along the torso)
+                "specific_force_torso_mps2": np.array([c * f[0] - sn * f[1], sn * f[0] + c * f[1]])}
+
+    def contact_state(self) -> dict:
+        """Stance/swing contact flags, the stance ground force and the swing foot's height."""
+        s = self._sensor_values(self.u_applied)
+        F = s["force"]
+        # single support only: the swing foot is never in contact (a strike relabels at once)
+        legs = {self.stance_leg: bool(F[1] > 0), other_leg(self.stance_leg): False}
+        return {"stance_leg": self.stance_leg, "left": legs["left"], "right": legs["right"],
+                "ground_force_n": F, "friction_ratio": float(abs(F[0]) / F[1]) if F[1] > 0 else math.inf,
+                "swing_foot_height_m": float(s["points"][1, 5]),
+                "swing_foot_velocity_mps": s["swing_vel"]}
+
+    def energy(self) -> float:
+        return self.model.total_energy(self.q, self.qd)
