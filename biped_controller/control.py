@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from biped_planner.compiled import BufferedFunction
 from biped_planner.model.dynamics import B_ACT, BipedModel
 from biped_planner.plan import Plan
 
@@ -44,6 +45,7 @@ class ControllerConfig:
     pd_kd: tuple = (4.0,) * 4           # time-pd baseline (N m s/rad); < 9 (1 kHz stability, notes)
     blend_phase: float = 0.35           # offsets are blended out over s in [0, blend_phase]
     reference_degree: int = 64
+    compile: bool = True                # compile the control step to C (cached on disk)
     safe_damping: float = 2.0           # N m s/rad in safe mode
     switch_impulse: str = "invariant"   # "invariant" (recomputed from the state), "plan", "none"
     max_switch_impulse_nms: float = 1.5
@@ -127,6 +129,43 @@ def invariant_impulse_function(model: BipedModel, n_coeffs: int) -> ca.Function:
                        ["q", "qd", "c", "c_s", "c_ss", "com_range"], ["du"])
 
 
+PACK_OUT = {"u": slice(0, 4), "y": slice(4, 8), "ydot": slice(8, 12), "s": 12, "sdot": 13,
+            "h": slice(14, 18), "du": slice(18, 22)}
+
+
+@functools.lru_cache(maxsize=4)
+def control_step_function(model: BipedModel, n_coeffs: int) -> ca.Function:
+    """The law and the switch impulses as one single-input, single-output function (packed
+    vectors, so that a compiled version runs on fixed buffers in a few microseconds).
+
+    Input x = [q (5), qd (5), C, C_s, C_ss (4 n_coeffs each, column-major), com range (2),
+    kp (4), kd (4), blend (10)]; output as PACK_OUT.
+    """
+    n = 4 * n_coeffs
+    x = ca.SX.sym("x", 10 + 3 * n + 20)
+    q, qd = x[0:5], x[5:10]
+    C = [ca.reshape(x[10 + i * n: 10 + (i + 1) * n], 4, n_coeffs) for i in range(3)]
+    o = 10 + 3 * n
+    crange, kp, kd, blend = x[o:o + 2], x[o + 2:o + 6], x[o + 6:o + 10], x[o + 10:o + 20]
+    u, y, ydot, s, sdot, h = phase_law_function(model, n_coeffs)(q, qd, *C, crange, kp, kd, blend)
+    du = invariant_impulse_function(model, n_coeffs)(q, qd, *C, crange)
+    return ca.Function("control_step", [x], [ca.vertcat(u, y, ydot, s, sdot, h, du)])
+
+
+@functools.lru_cache(maxsize=4)
+def compiled_control_step(model: BipedModel, n_coeffs: int) -> ca.Function:
+    """The compiled control step (cached on disk), or the CasADi virtual machine without a
+    compiler."""
+    from biped_planner.compiled import compile_functions
+
+    fn = control_step_function(model, n_coeffs)
+    try:
+        compiled = compile_functions({fn.name(): fn})
+    except Exception:  # noqa: BLE001 - a broken compiler leaves the virtual machine
+        compiled = None
+    return compiled[fn.name()] if compiled else fn
+
+
 @dataclass
 class ControlOutput:
     u: np.ndarray                 # actuated torques (4), clipped at the effort limit
@@ -154,9 +193,14 @@ class WalkingController:
         self._blend[9] = self.config.blend_phase
         self.step_start_time = 0.0
         self.step_index = 0
-        self._law = phase_law_function(self.model, self.config.reference_degree + 1)
-        self._impulse = invariant_impulse_function(self.model, self.config.reference_degree + 1)
-        self._kp, self._kd = np.array(self.config.kp, float), np.array(self.config.kd, float)
+        n = self.config.reference_degree + 1
+        self._step = BufferedFunction(compiled_control_step(self.model, n) if self.config.compile
+                                      else control_step_function(self.model, n))
+        self._n4 = 4 * n
+        o = 10 + 3 * self._n4
+        self._x_com, self._x_gain, self._x_blend = slice(o, o + 2), slice(o + 2, o + 10), slice(o + 10, o + 20)
+        self._step.x[self._x_gain] = np.concatenate([self.config.kp, self.config.kd])
+        self._load_reference()
 
     # ------------------------------------------------------------------ plan handling
     def set_plan(self, plan: Plan) -> None:
@@ -175,17 +219,17 @@ class WalkingController:
         if self._pending is not None:
             self.plan, self._pending = self._pending, None
             self.reference = PhaseReference(self.plan, self.config.reference_degree)
+            self._load_reference()
             taken = True
         self.step_start_time, self.step_index = t, step_index
         self._blend[:] = 0.0
         self._blend[9] = self.config.blend_phase
         if self.config.mode == "phase-ct":
-            out = self._law(q, qd, self.reference.coeffs, self.reference.coeffs_s, self.reference.coeffs_ss,
-                            self._com_range(), self._kp, self._kd, self._blend)
-            y, ydot, s, sdot = (np.asarray(out[i], float).ravel() for i in (1, 2, 3, 4))
-            s0 = float(min(s[0], self.config.blend_phase - 1e-3))
+            out = self._evaluate(q, qd)
+            y, ydot, s, sdot = out[PACK_OUT["y"]], out[PACK_OUT["ydot"]], out[PACK_OUT["s"]], out[PACK_OUT["sdot"]]
+            s0 = float(min(s, self.config.blend_phase - 1e-3))
             self._blend[0:4] = y
-            self._blend[4:8] = ydot / sdot[0] if abs(sdot[0]) > 1e-6 else 0.0
+            self._blend[4:8] = ydot / sdot if abs(sdot) > 1e-6 else 0.0
             self._blend[8] = s0
             self._blend[9] = self.config.blend_phase
         return taken
@@ -193,16 +237,27 @@ class WalkingController:
     def _com_range(self):
         return np.array([self.reference.com_x0, self.reference.com_x1])
 
+    def _load_reference(self):
+        ref, n4, x = self.reference, self._n4, self._step.x
+        for i, c in enumerate((ref.coeffs, ref.coeffs_s, ref.coeffs_ss)):
+            x[10 + i * n4: 10 + (i + 1) * n4] = c.reshape(-1, order="F")
+        x[self._x_com] = self._com_range()
+
+    def _evaluate(self, q, qd) -> np.ndarray:
+        x = self._step.x
+        x[0:5], x[5:10] = q, qd
+        x[self._x_blend] = self._blend
+        return self._step.call()[:, 0]
+
     # ------------------------------------------------------------------ the law
     def compute(self, t: float, q, qd) -> ControlOutput:
         ref = self.reference
         limit = self.model.effort_limit
+        out = None
         if self.config.mode == "phase-ct":
-            u, y, ydot, s, _, h = self._law(q, qd, ref.coeffs, ref.coeffs_s, ref.coeffs_ss,
-                                            self._com_range(), self._kp, self._kd, self._blend)
-            u = np.asarray(u, float).ravel()
-            y, ydot, h = (np.asarray(v, float).ravel() for v in (y, ydot, h))
-            phase = float(s)
+            out = self._evaluate(q, qd)
+            u, y, ydot, h = (out[PACK_OUT[k]].copy() for k in ("u", "y", "ydot", "h"))
+            phase = float(out[PACK_OUT["s"]])
         else:
             tau_s = float(np.clip(t - self.step_start_time, 0.0, ref.period_s))
             ev = self.plan.evaluate([tau_s])
@@ -214,10 +269,9 @@ class WalkingController:
             h = qa_d
             phase = tau_s / ref.period_s
         mode = self.config.switch_impulse
-        if mode == "invariant" and self.config.mode == "phase-ct":
-            du = np.asarray(self._impulse(q, qd, ref.coeffs, ref.coeffs_s, ref.coeffs_ss,
-                                          self._com_range()), float).ravel()
-            du = np.clip(du, -self.config.max_switch_impulse_nms, self.config.max_switch_impulse_nms)
+        if mode == "invariant" and out is not None:
+            du = np.clip(out[PACK_OUT["du"]], -self.config.max_switch_impulse_nms,
+                         self.config.max_switch_impulse_nms)
         elif mode == "none":
             du = np.zeros(4)
         else:

@@ -38,7 +38,7 @@ class DemoConfig:
 def run_demo(cfg: DemoConfig, progress=print) -> dict:
     import rclpy
     from biped_msgs.msg import GaitRequest
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
 
     from biped_planner.nodes.planner_node import PlannerNode
@@ -53,14 +53,15 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     try:
         planner = PlannerNode(context=context, parameter_overrides=sim + [
             Parameter("stride_m", value=float(cfg.stride_m)), Parameter("period_s", value=float(cfg.period_s))])
-        controller = ControllerNode(context=context, parameter_overrides=sim + [Parameter("mode", value=cfg.mode)])
+        # the controller needs no /clock: it stamps with the state it answers, its timers are wall
+        controller = ControllerNode(context=context, parameter_overrides=[Parameter("mode", value=cfg.mode)])
         plant_params = [Parameter("mass_factors", value=[float(x) for x in cfg.mass_factors]),
                         Parameter("inertia_factors", value=[float(x) for x in cfg.mass_factors]),
                         Parameter("push_impulse_ns", value=float(cfg.push_ns)),
                         Parameter("push_time_s", value=float(push_time) if cfg.push_ns else -1.0)]
         plant_params += [Parameter(k, value=v) for k, v in cfg.extra_plant_params.items()]
         plant = PlantNode(context=context, parameter_overrides=plant_params)
-        executor = SingleThreadedExecutor(context=context)
+        executor = EventsExecutor(context=context)
         for n in (planner, controller, plant):
             executor.add_node(n)
         request_pub = controller.create_publisher(GaitRequest, "/biped/gait_request", 10)

@@ -32,6 +32,7 @@ from typing import Optional
 import casadi as ca
 import numpy as np
 
+from biped_planner.compiled import BufferedFunction
 from biped_planner.model.dynamics import POINT_NAMES, RELABEL, BipedModel
 from biped_planner.model.joints import (PHYSICAL_JOINTS, chain_effort_to_physical,
                                         chain_to_physical, other_leg)
@@ -221,35 +222,6 @@ def _col(y) -> np.ndarray:
     return np.asarray(y, dtype=float).reshape(-1)
 
 
-class _Buffered:
-    """A single-input, single-output CasADi Function evaluated on fixed numpy buffers.
-
-    ``x`` (the input's nonzeros) is written by the caller, ``call()`` evaluates and ``y`` (the
-    output, column-major, shape ``(rows, cols)``) holds the result. Uses CasADi's
-    FunctionBuffer (a few microseconds per call instead of tens) when available.
-    """
-
-    def __init__(self, fn: ca.Function):
-        self.fn = fn
-        self.x = np.zeros(fn.nnz_in(0))
-        self._ybuf = np.zeros(fn.nnz_out(0))
-        rows, cols = fn.size_out(0)
-        self.y = self._ybuf.reshape(cols, rows).T          # a view: column-major
-        try:
-            self._fb, self._eval = fn.buffer()
-            self._fb.set_arg(0, memoryview(self.x))
-            self._fb.set_res(0, memoryview(self._ybuf))
-        except Exception:                                   # older CasADi: plain calls
-            self._fb = None
-
-    def call(self) -> np.ndarray:
-        if self._fb is not None:
-            self._eval()
-        else:
-            self._ybuf[:] = np.asarray(self.fn(self.x), dtype=float).reshape(-1, order="F")
-        return self.y
-
-
 class Plant:
     """The simulated biped. State: chain coordinates ``q``, ``qd`` of the current stance leg."""
 
@@ -298,7 +270,7 @@ class Plant:
             self._compiled = True
 
     def _use(self, block: ca.Function, probe: ca.Function, sensors: ca.Function):
-        self._block, self._probe, self._sensors = _Buffered(block), _Buffered(probe), _Buffered(sensors)
+        self._block, self._probe, self._sensors = BufferedFunction(block), BufferedFunction(probe), BufferedFunction(sensors)
         self._block.x[14 + self._n:] = self._par
 
     def reset(self, q, qd, stance_leg: str = "left", t_s: float = 0.0):

@@ -17,6 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 DEFAULT_FLAGS = ("-O1", "-fPIC", "-shared")
 
@@ -68,3 +69,32 @@ def compile_functions(functions: dict[str, ca.Function], flags=DEFAULT_FLAGS,
             with ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1)) as pool:
                 list(pool.map(build, jobs))
     return {name: ca.external(name, str(path)) for name, path in out.items()}
+
+
+class BufferedFunction:
+    """A single-input, single-output CasADi Function evaluated on fixed numpy buffers.
+
+    ``x`` (the input's nonzeros) is written by the caller, ``call()`` evaluates and ``y`` (the
+    output, column-major, shape ``(rows, cols)``) holds the result. Uses CasADi's
+    FunctionBuffer (a few microseconds per call instead of tens) when available.
+    """
+
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+        self.x = np.zeros(fn.nnz_in(0))
+        self._ybuf = np.zeros(fn.nnz_out(0))
+        rows, cols = fn.size_out(0)
+        self.y = self._ybuf.reshape(cols, rows).T          # a view: column-major
+        try:
+            self._fb, self._eval = fn.buffer()
+            self._fb.set_arg(0, memoryview(self.x))
+            self._fb.set_res(0, memoryview(self._ybuf))
+        except Exception:                                   # older CasADi: plain calls
+            self._fb = None
+
+    def call(self) -> np.ndarray:
+        if self._fb is not None:
+            self._eval()
+        else:
+            self._ybuf[:] = np.asarray(self.fn(self.x), dtype=float).reshape(-1, order="F")
+        return self.y

@@ -74,7 +74,7 @@ class ControllerNode(Node):
         self.create_timer(0.1, self._watchdog, clock=rclpy.clock.Clock())   # wall clock
         self._js: JointState | None = None
         self._contact: ContactState | None = None
-        self._last_state_wall = time.monotonic()
+        self._last_state_wall = None    # wall time of the last state (None: none yet)
         self._step_index = None
         self._touchdown = None          # (sim time, stance foot x) of the last touch-down
         self.mode = WalkerState.MODE_WALKING
@@ -185,7 +185,7 @@ class ControllerNode(Node):
         self.pub_state.publish(msg)
 
     def _watchdog(self):
-        if self.mode == WalkerState.MODE_WALKING and self.controller is not None \
+        if self.mode == WalkerState.MODE_WALKING and self._last_state_wall is not None \
                 and time.monotonic() - self._last_state_wall > self.state_timeout_s:
             self.mode = WalkerState.MODE_SAFE
             self.reason = f"no state for {self.state_timeout_s:g} s (wall clock): damping only"
