@@ -27,6 +27,7 @@ class LoopResult:
     errors: np.ndarray                      # [n_ticks, 4] output errors (rad)
     post_impact_states: list = field(default_factory=list)   # (q, qd) after each strike
     step_times: list = field(default_factory=list)
+    footholds_m: list = field(default_factory=list)            # world x of each new stance foot
 
     @property
     def rms_error_rad(self) -> np.ndarray:
@@ -41,8 +42,11 @@ def start_state(plan: Plan):
 def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
              controller_config: ControllerConfig | None = None, model: BipedModel | None = None,
              control_period_s: float = 1e-3, q0=None, qd0=None, max_time_s: float | None = None,
-             plant: Plant | None = None) -> LoopResult:
-    """Walk ``steps`` steps (or until a fall / max_time_s) from the plan's start (or q0, qd0)."""
+             plant: Plant | None = None, new_plan: tuple[int, Plan] | None = None) -> LoopResult:
+    """Walk ``steps`` steps (or until a fall / max_time_s) from the plan's start (or q0, qd0).
+
+    ``new_plan = (k, plan)`` hands the controller a new plan when step k starts (it is taken at
+    the next step boundary, as the controller node does with one from the planner)."""
     model = model or plan.evaluator().model
     plant = plant or Plant(plant_config or PlantConfig())
     ctl = WalkingController(model, plan, controller_config or ControllerConfig())
@@ -51,7 +55,7 @@ def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
     plant.reset(q0, qd0, "left")
     ctl.start_step(0.0, plant.q, plant.qd, 0)
     max_time_s = max_time_s if max_time_s is not None else 3.0 * plan.period_s * (steps + 1)
-    errors, posts, times = [], [], []
+    errors, posts, times, footholds = [], [], [], []
     wall0 = time.perf_counter()
     while plant.step_index < steps and not plant.fallen and plant.t < max_time_s:
         out = ctl.compute(plant.t, plant.q, plant.qd)
@@ -61,10 +65,14 @@ def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
             if ev.kind == "heel_strike" and not plant.fallen:
                 posts.append((plant.q.copy(), plant.qd.copy()))
                 times.append(ev.time_s)
+                footholds.append(plant.stance_foot_x)
+                if new_plan is not None and plant.step_index == new_plan[0]:
+                    ctl.set_plan(new_plan[1])
                 ctl.start_step(plant.t, plant.q, plant.qd, plant.step_index)
     return LoopResult(steps=plant.step_index, fell=plant.fallen, fall_reason=plant.fall_reason,
                       sim_time_s=plant.t, wall_time_s=time.perf_counter() - wall0,
-                      errors=np.array(errors), post_impact_states=posts, step_times=times)
+                      errors=np.array(errors), post_impact_states=posts, step_times=times,
+                      footholds_m=footholds)
 
 
 def step_map_eigenvalue(plan: Plan, controller_config: ControllerConfig | None = None,

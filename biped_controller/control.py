@@ -39,11 +39,13 @@ MODES = ("phase-ct", "time-pd")
 @dataclass(frozen=True)
 class ControllerConfig:
     mode: str = "phase-ct"
-    kp: tuple = (1600.0,) * 4           # phase-ct: omega_n = 40 rad/s
-    kd: tuple = (80.0,) * 4             # phase-ct: zeta = 1
+    kp: tuple = (4900.0,) * 4           # phase-ct: omega_n = 70 rad/s (measured: 40 and 100 fail a
+                                        # 10 % mass change; 70 passes every case of issue 4)
+    kd: tuple = (140.0,) * 4            # phase-ct: zeta = 1
     pd_kp: tuple = (60.0,) * 4          # time-pd baseline (N m/rad)
     pd_kd: tuple = (4.0,) * 4           # time-pd baseline (N m s/rad); < 9 (1 kHz stability, notes)
     blend_phase: float = 0.35           # offsets are blended out over s in [0, blend_phase]
+    plan_change_blend_phase: float = 1.0  # ... and over the whole step when a new plan starts
     reference_degree: int = 64
     compile: bool = True                # compile the control step to C (cached on disk)
     safe_damping: float = 2.0           # N m s/rad in safe mode
@@ -223,15 +225,16 @@ class WalkingController:
             taken = True
         self.step_start_time, self.step_index = t, step_index
         self._blend[:] = 0.0
-        self._blend[9] = self.config.blend_phase
+        blend_to = self.config.plan_change_blend_phase if taken else self.config.blend_phase
+        self._blend[9] = blend_to
         if self.config.mode == "phase-ct":
             out = self._evaluate(q, qd)
             y, ydot, s, sdot = out[PACK_OUT["y"]], out[PACK_OUT["ydot"]], out[PACK_OUT["s"]], out[PACK_OUT["sdot"]]
-            s0 = float(min(s, self.config.blend_phase - 1e-3))
+            s0 = float(min(s, blend_to - 1e-3))
             self._blend[0:4] = y
             self._blend[4:8] = ydot / sdot if abs(sdot) > 1e-6 else 0.0
             self._blend[8] = s0
-            self._blend[9] = self.config.blend_phase
+            self._blend[9] = blend_to
         return taken
 
     def _com_range(self):

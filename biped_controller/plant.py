@@ -155,6 +155,7 @@ class PlantEvent:
     qd_plus: Optional[np.ndarray] = None
     swing_foot_height_m: float = float("nan")
     push_impulse_ns: float = 0.0
+    trailing_impulse_ns: Optional[np.ndarray] = None      # double impact: on the old stance foot
 
 
 # ------------------------------------------------------------------------- fused functions
@@ -480,8 +481,15 @@ class Plant:
             self.q, self.qd = q_minus, qd_minus
             return self._fall("slip at heel strike", **extra)
         if vtr[1] < -cfg.trailing_foot_tolerance_mps:
-            self.q, self.qd = q_minus, qd_minus
-            return self._fall("trailing foot pushed into the ground", **extra)
+            # the old stance foot would move into the ground: a double impact, in which it takes
+            # a normal impulse (it must push, not pull) that stops its vertical motion
+            qp, qdp, lam, lam1, qdep = (_col(v) for v in self.model.impact_map_double(q_minus, qd_minus, du_map))
+            extra.update(q_plus=qp, qd_plus=qdp, ground_impulse_ns=lam,
+                         trailing_foot_velocity_mps=qdep[0:2], trailing_impulse_ns=np.array([0.0, lam1[0]]))
+            ok = lam1[0] >= 0 and lam[1] > 0 and abs(lam[0]) <= cfg.mu * lam[1]
+            if not ok:
+                self.q, self.qd = q_minus, qd_minus
+                return self._fall("trailing foot pushed into the ground", **extra)
         self.stance_foot_x += float(r[10])
         self.q, self.qd = qp, qdp
         self.stance_leg = other_leg(self.stance_leg)

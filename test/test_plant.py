@@ -5,6 +5,8 @@ import time
 import numpy as np
 import pytest
 
+from biped_planner.model.dynamics import RELABEL as RELABEL_M
+
 from biped_controller.plant import FALL_REASONS, Plant, PlantConfig
 from biped_planner.model import default_model
 from biped_planner.model.dynamics import ABS_FROM_REL
@@ -134,7 +136,6 @@ def test_heel_strike_is_located_and_applies_the_impact_map(plant):
 
 
 @pytest.mark.parametrize("du, reason", [
-    ([0.3, -0.2, 0.2, 0.1], "trailing foot pushed into the ground"),
     ([0.1, 0.1, -0.1, 0.1], "slip at heel strike"),
 ])
 def test_bad_joint_impulses_at_heel_strike_are_falls(plant, du, reason):
@@ -153,6 +154,31 @@ def test_bad_joint_impulses_at_heel_strike_are_falls(plant, du, reason):
     assert (not cone) if reason == "slip at heel strike" else (cone and v[1] < -1e-6)
     assert plant.fallen and plant.stance_leg == "left" and plant.step_index == 0
     np.testing.assert_allclose(plant.q, ev.q_minus)             # stopped at the strike
+
+
+def test_trailing_foot_driven_down_takes_a_normal_impulse(plant):
+    """Joint impulses that would drive the old stance foot into the ground give a double
+    impact: a normal impulse on it (pushing, never pulling) stops its vertical motion."""
+    m = plant.model
+    q0, qd0 = _prestrike_state(m)
+    du = np.array([0.3, -0.2, 0.2, 0.1])
+    plant.reset(q0, qd0)
+    for _ in range(50):
+        events = plant.advance(np.zeros(4), du, PERIOD)
+        if events:
+            break
+    ev = events[0]
+    assert ev.kind == "heel_strike" and not plant.fallen
+    single = m.impact(ev.q_minus, ev.qd_minus, du)
+    assert single.trailing_foot_velocity[1] < -1e-6             # the single impact would push it in
+    assert ev.trailing_impulse_ns[1] > 0 and ev.trailing_foot_velocity_mps[1] == pytest.approx(0, abs=1e-12)
+    # impulse-momentum with both impulses (extended coordinates)
+    Me = np.asarray(m.mass_matrix_ext(np.r_[0, 0, ev.q_minus]))
+    E2 = np.asarray(m.swing_foot_jacobian_ext(np.r_[0, 0, ev.q_minus]))
+    qde_plus = np.r_[ev.trailing_foot_velocity_mps, np.linalg.inv(RELABEL_M) @ ev.qd_plus]
+    lhs = Me @ (qde_plus - np.r_[0, 0, ev.qd_minus])
+    rhs = E2.T @ ev.ground_impulse_ns + np.r_[0, ev.trailing_impulse_ns[1], 0, du]
+    np.testing.assert_allclose(lhs, rhs, atol=1e-10)
 
 
 def test_torques_saturate_at_the_effort_limit(plant):

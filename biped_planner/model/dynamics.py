@@ -229,6 +229,18 @@ class BipedModel:
             "impact_map", [qs, qds, du], [q_plus, qd_plus, lam, qde_plus[0:2], qde_plus],
             ["q", "qd", "du"], ["q_plus", "qd_plus", "ground_impulse", "trailing_foot_velocity", "qde_plus"])
 
+        # Double impact: if the old stance foot would be driven into the ground, it takes a
+        # normal (frictionless) inelastic impulse too, which stops its vertical motion
+        # (E1: the base point's z row); its horizontal velocity is left as it is.
+        E1 = ca.horzcat(ca.SX.zeros(1, 1), ca.SX.ones(1, 1), ca.SX.zeros(1, 5))
+        kkt2 = ca.blockcat([[Me_pin, -E2.T, -E1.T], [E2, ca.SX.zeros(2, 3)], [E1, ca.SX.zeros(1, 3)]])
+        rhs2 = ca.vertcat(ca.mtimes(Me_pin, qde_minus) + ca.mtimes(Be, du), ca.SX.zeros(3, 1))
+        sol2 = ca.solve(kkt2, rhs2)
+        self.impact_map_double = ca.Function(
+            "impact_map_double", [qs, qds, du],
+            [q_plus, ca.mtimes(ca.DM(RELABEL), sol2[2:7]), sol2[7:9], sol2[9], sol2[0:7]],
+            ["q", "qd", "du"], ["q_plus", "qd_plus", "ground_impulse", "trailing_normal_impulse", "qde_plus"])
+
         # The same equations solved the other way (the planner's Eqs. 14, 33-36): given the
         # state before the strike and the velocities after it (new labels, pinned at the new
         # stance foot), the impulses that produce them. Rows 0-1 give Lambda, rows 3-6 give du;

@@ -1,0 +1,63 @@
+"""The closed loop without ROS (the same plant and controller cores the nodes run)."""
+import numpy as np
+import pytest
+
+from biped_controller.closed_loop import run_loop, step_map_eigenvalue
+from biped_controller.control import ControllerConfig
+from biped_controller.plant import PlantConfig
+from biped_planner.gait import GaitSpec
+from biped_planner.planner import Planner
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return Planner()
+
+
+@pytest.fixture(scope="module")
+def plan(planner):
+    p = planner.plan(GaitSpec())
+    assert p.success, p.message
+    return p
+
+
+def test_nominal_walk_and_stable_step_map(plan):
+    r = run_loop(plan, 30)
+    assert not r.fell and r.steps == 30, r.fall_reason
+    rms = np.degrees(r.rms_error_rad)
+    print("RMS output error (deg):", rms)
+    assert np.all(rms < 0.1)
+    lam, eig = step_map_eigenvalue(plan)
+    print("dominant |eigenvalue| of the step-to-step map:", lam)
+    assert lam < 1.0
+
+
+def test_time_indexed_pd_baseline_falls(plan):
+    r = run_loop(plan, 20, controller_config=ControllerConfig(mode="time-pd"))
+    assert r.fell and r.steps < 20
+
+
+@pytest.mark.parametrize("factors", [(1.1,) * 5, (0.9,) * 5] + [
+    tuple(np.random.default_rng(k).uniform(0.9, 1.1, 5)) for k in range(5)])
+def test_model_mismatch_walks_20_steps(plan, factors):
+    r = run_loop(plan, 20, PlantConfig(mass_factors=factors, inertia_factors=factors))
+    assert not r.fell and r.steps == 20, (factors, r.fall_reason)
+
+
+@pytest.mark.parametrize("impulse_ns", [0.3, -0.3])
+def test_push_at_mid_step_then_ten_more_steps(plan, impulse_ns):
+    push_time = 4.5 * plan.period_s                       # the middle of the 5th step
+    r = run_loop(plan, 16, PlantConfig(push_impulse_ns=impulse_ns, push_time_s=push_time))
+    assert not r.fell and r.steps == 16, r.fall_reason
+    assert sum(t > push_time for t in r.step_times) >= 10
+
+
+def test_new_plan_is_taken_at_a_step_boundary(planner, plan):
+    longer = planner.plan(GaitSpec(stride_m=0.24))
+    assert longer.success, longer.message
+    r = run_loop(plan, 18, new_plan=(5, longer))
+    assert not r.fell and r.steps == 18, r.fall_reason
+    strides = np.diff(r.footholds_m)
+    np.testing.assert_allclose(strides[:4], 0.2, atol=0.01)
+    np.testing.assert_allclose(strides[-10:], 0.24, atol=0.01)
+    assert np.all(np.abs(r.errors).max(axis=1) < 0.2)      # nothing jumps at the switch of plans
