@@ -58,7 +58,8 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         plant_params = [Parameter("mass_factors", value=[float(x) for x in cfg.mass_factors]),
                         Parameter("inertia_factors", value=[float(x) for x in cfg.mass_factors]),
                         Parameter("push_impulse_ns", value=float(cfg.push_ns)),
-                        Parameter("push_time_s", value=float(push_time) if cfg.push_ns else -1.0)]
+                        Parameter("push_time_s", value=float(push_time) if cfg.push_ns else -1.0),
+                        Parameter("max_steps", value=int(cfg.steps))]
         plant_params += [Parameter(k, value=v) for k, v in cfg.extra_plant_params.items()]
         plant = PlantNode(context=context, parameter_overrides=plant_params)
         executor = EventsExecutor(context=context)
@@ -85,6 +86,11 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
                     replanned = True
                     progress(f"step {last_step:3d}: published GaitRequest stride {cfg.replan_stride_m} m")
             if p.fallen or p.step_index >= cfg.steps:
+                # let the last state's answer (and anything in flight) be processed, so that a
+                # run of separate processes with the same max_steps sees exactly the same
+                t_drain = time.perf_counter()
+                while time.perf_counter() - t_drain < 0.3:
+                    executor.spin_once(timeout_sec=0.05)
                 break
             if time.perf_counter() - wall0 > cfg.wall_timeout_s:
                 progress("demo: wall-clock timeout")
@@ -103,7 +109,8 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
             "planner_answers": int(planner.answers),
             "messages_per_topic": dict(plant.messages_sent),
             "step_times_s": [float(e.time_s) for e in strides],
-            "stance_foot_x_m": [float(x) for x in getattr(plant, "footholds", [])],
+            "footholds_m": [float(x) for x in plant.footholds],
+            "controller_latency_s": {"p50": _pct(controller.latencies_s, 50), "p99": _pct(controller.latencies_s, 99)},
             "config": {"steps": cfg.steps, "stride_m": cfg.stride_m, "period_s": cfg.period_s,
                        "mass_factors": list(cfg.mass_factors), "push_ns": cfg.push_ns,
                        "push_time_s": push_time if cfg.push_ns else None, "mode": cfg.mode},
@@ -124,6 +131,10 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
             result["step_map_eigenvalue"] = None
             result["step_map_error"] = str(exc)
     return result
+
+
+def _pct(values, q):
+    return float(np.percentile(values, q)) if values else float("nan")
 
 
 def summary_lines(r: dict) -> list[str]:

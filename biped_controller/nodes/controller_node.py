@@ -55,6 +55,7 @@ class ControllerNode(Node):
             pd_kp=tuple(self.declare_parameter("pd_kp", list(d.pd_kp)).value),
             pd_kd=tuple(self.declare_parameter("pd_kd", list(d.pd_kd)).value)).validated()
         self.state_timeout_s = float(self.declare_parameter("state_timeout_s", 2.0).value)
+        self.summary_json = self.declare_parameter("summary_json", "").value
         params_file = self.declare_parameter("params_file", "").value
         self.adjust_enabled = bool(self.declare_parameter("adjust", True).value)
         a = AdjustConfig()
@@ -77,11 +78,13 @@ class ControllerNode(Node):
         self._last_state_wall = None    # wall time of the last state (None: none yet)
         self._step_index = None
         self._touchdown = None          # (sim time, stance foot x) of the last touch-down
+        self._last_cmd: JointCommand | None = None
         self.mode = WalkerState.MODE_WALKING
         self.reason = "waiting for a plan"
         self.plans_taken = 0
         self.replans_requested = 0
-        self.errors = []                # (step_index, error (4)) per control step
+        self.errors = []                # output error (4) per control step
+        self.latencies_s = []           # wall time of each control callback
 
     # ------------------------------------------------------------------ inputs
     def _on_plan(self, msg: GaitPlan):
@@ -111,11 +114,16 @@ class ControllerNode(Node):
         js, c = self._js, self._contact
         if js is None or c is None or js.header.stamp != c.header.stamp:
             return
+        t0 = time.perf_counter()
         self._js = None
         self._last_state_wall = time.monotonic()
+        if self._last_cmd is not None and self._last_cmd.header.stamp == js.header.stamp:
+            self.pub_cmd.publish(self._last_cmd)   # a re-sent state (lockstep watchdog): same answer
+            return
         if self.mode == WalkerState.MODE_SAFE:
             self.mode, self.reason = WalkerState.MODE_WALKING, "state is back"
         self.control(js, c)
+        self.latencies_s.append(time.perf_counter() - t0)
 
     # ------------------------------------------------------------------ control step
     def control(self, js: JointState, c: ContactState):
@@ -132,6 +140,7 @@ class ControllerNode(Node):
             cmd.effort = physical_efforts(u, c.stance_leg).tolist()
             cmd.switch_impulse = [0.0] * 4
             self.pub_cmd.publish(cmd)
+            self._last_cmd = cmd
             self._publish_state(js.header.stamp, c, q, qd, None, u)
             return
         if self._step_index != c.step_index:
@@ -140,6 +149,7 @@ class ControllerNode(Node):
         cmd.effort = physical_efforts(out.u, c.stance_leg).tolist()
         cmd.switch_impulse = physical_efforts(out.du_switch, c.stance_leg).tolist()
         self.pub_cmd.publish(cmd)
+        self._last_cmd = cmd
         self.errors.append(out.error)
         self._publish_state(js.header.stamp, c, q, qd, out, out.u)
 
@@ -193,6 +203,22 @@ class ControllerNode(Node):
             if self._contact is not None:
                 c = self._contact
                 self._publish_state(c.header.stamp, c, np.zeros(5), np.zeros(5), None, np.zeros(4))
+
+
+    def summary(self) -> dict:
+        e = np.array(self.errors) if self.errors else np.zeros((0, 4))
+        rms = np.sqrt(np.mean(e ** 2, axis=0)) if len(e) else np.full(4, np.nan)
+        return {"control_steps": len(self.errors), "steps": self._step_index or 0,
+                "rms_tracking_error_rad": dict(zip(ACTUATED_JOINTS, (float(x) for x in rms))),
+                "plans_used": self.plans_taken, "replans_requested": self.replans_requested}
+
+    def destroy_node(self):
+        if self.summary_json:
+            import json
+
+            with open(self.summary_json, "w") as fh:
+                json.dump(self.summary(), fh, indent=1)
+        return super().destroy_node()
 
 
 def main(args=None):

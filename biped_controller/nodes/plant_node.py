@@ -77,6 +77,8 @@ class PlantNode(Node):
         self.control_period_s = float(dp("control_period_s", 1e-3))
         self.lockstep = bool(dp("lockstep", True))
         self.lockstep_timeout_s = float(dp("lockstep_timeout_s", 1.0))
+        self.max_steps = int(dp("max_steps", 0))          # > 0: stop stepping after that many steps
+        self.summary_json = dp("summary_json", "")
         self.noise = (float(dp("noise_position_rad", 0.0)), float(dp("noise_velocity_radps", 0.0)))
         self.rng = np.random.default_rng(int(dp("noise_seed", 0)))
         self.delay = collections.deque(maxlen=int(dp("delay_periods", 0)) + 1)
@@ -94,6 +96,7 @@ class PlantNode(Node):
         self._u, self._du = np.zeros(4), np.zeros(4)
         self._last_publish_wall = time.monotonic()
         self.events = []
+        self.footholds = []
         self.messages_sent = collections.Counter()
         wall = rclpy.clock.Clock()
         if self.lockstep:
@@ -150,19 +153,38 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ stepping
     def tick(self):
+        if self.max_steps and self.plant.step_index >= self.max_steps:
+            return
         events = self.plant.advance(self._u, self._du, self.control_period_s)
         for ev in events:
             self.events.append(ev)
             if ev.kind == "fall":
                 self.get_logger().warning(f"fall at t = {ev.time_s:.3f} s: {ev.reason}")
+            if ev.kind == "heel_strike":
+                self.footholds.append(self.plant.stance_foot_x)
         self.publish_state()
+        if self.summary_json and (self.plant.fallen or (self.max_steps and self.plant.step_index >= self.max_steps)):
+            self.write_summary()
+
+    def summary(self) -> dict:
+        p = self.plant
+        return {"steps": int(p.step_index), "fell": bool(p.fallen), "fall_reason": p.fall_reason,
+                "sim_time_s": float(p.t), "footholds_m": [float(x) for x in self.footholds],
+                "messages_per_topic": dict(self.messages_sent)}
+
+    def write_summary(self):
+        import json
+
+        with open(self.summary_json, "w") as fh:
+            json.dump(self.summary(), fh, indent=1)
 
     def _free_tick(self):
         if self.started and not self.plant.fallen:
             self.tick()
 
     def _lockstep_watchdog(self):
-        if self.started and time.monotonic() - self._last_publish_wall > self.lockstep_timeout_s:
+        done = self.plant.fallen or (self.max_steps and self.plant.step_index >= self.max_steps)
+        if self.started and not done and time.monotonic() - self._last_publish_wall > self.lockstep_timeout_s:
             self.publish_state()                        # a lost message must not stall the loop
 
     # ------------------------------------------------------------------ sensors
