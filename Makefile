@@ -18,7 +18,7 @@ test: setup
 	$(ROS_ENV) $(VENV)/bin/python -m pytest -q test
 
 demo: setup
-	$(ROS_ENV) $(VENV)/bin/biped model
+	$(ROS_ENV) $(VENV)/bin/biped demo --json runs/demo.json
 
 # Build tree only; the venv (with biped_msgs installed in it) stays.
 clean:

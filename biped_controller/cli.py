@@ -139,6 +139,11 @@ def _cmd_bench(args) -> int:
             raise UsageError(f"repeats: must be >= 1, got {args.repeats}")
         bench_planner(repeats=args.repeats, out=lambda line: sys.stdout.write(line + "\n"))
         return 0
+    if args.what == "loop":
+        from .bench import bench_loop
+
+        bench_loop(steps=args.steps, out=lambda line: sys.stdout.write(line + "\n"))
+        return 0
     raise UsageError(f"what: unknown benchmark {args.what!r}")
 
 
@@ -223,8 +228,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_figures)
 
     p = sub.add_parser("bench", help="benchmarks that print measured figures")
-    p.add_argument("what", choices=["planner"])
+    p.add_argument("what", choices=["planner", "loop"])
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--steps", type=int, default=10, help="loop: steps to walk")
     p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("demo", help="walk the robot: planner, controller and plant nodes in one process")

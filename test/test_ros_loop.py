@@ -135,3 +135,20 @@ def test_separate_processes_reproduce_the_one_process_run(domain, tmp_path):
     np.testing.assert_allclose(plant_summary["footholds_m"], embedded["footholds_m"], atol=1e-12)
     for joint, value in embedded["rms_tracking_error_rad"].items():
         assert ctl_summary["rms_tracking_error_rad"][joint] == pytest.approx(value, abs=1e-9)
+
+
+@pytest.mark.parametrize("factors", [(1.1,) * 5, (0.9,) * 5] + [
+    tuple(float(x) for x in np.random.default_rng(k).uniform(0.9, 1.1, 5)) for k in range(5)],
+    ids=["x1.1", "x0.9"] + [f"seed{k}" for k in range(5)])
+def test_demo_with_model_mismatch_walks_20_steps(domain, factors):
+    r = run_demo(DemoConfig(steps=20, mass_factors=factors, eigenvalue=False), progress=lambda line: None)
+    assert r["steps_walked"] == 20 and not r["fell"], (factors, r["fall_reason"])
+
+
+@pytest.mark.parametrize("impulse_ns", [0.3, -0.3])
+def test_demo_push_at_mid_step_then_ten_more_steps(domain, impulse_ns):
+    r = run_demo(DemoConfig(steps=16, push_ns=impulse_ns, eigenvalue=False), progress=lambda line: None)
+    push_time = 4.5 * 0.6
+    assert r["config"]["push_time_s"] == pytest.approx(push_time)
+    assert r["steps_walked"] == 16 and not r["fell"], r["fall_reason"]
+    assert sum(t > push_time for t in r["step_times_s"]) >= 10

@@ -1,0 +1,33 @@
+"""Walk the biped with the three nodes as separate processes (full ROS 2 installs).
+
+    ros2 launch biped_locomotion walk.launch.py [stride_m:=0.2] [period_s:=0.6] [mode:=phase-ct]
+                                                [mass_scale:=1.0] [push_ns:=0.0] [push_time_s:=-1.0]
+
+The plant runs in lockstep with the controller (deterministic); the planner plans the default
+gait (or the given stride and period) at start-up, and the plant starts from that plan.
+On this machine (no launch package), `biped demo` runs the same nodes in one process.
+"""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration, PythonExpression
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    arg = LaunchConfiguration
+    args = [DeclareLaunchArgument("stride_m", default_value="0.2"),
+            DeclareLaunchArgument("period_s", default_value="0.6"),
+            DeclareLaunchArgument("mode", default_value="phase-ct"),
+            DeclareLaunchArgument("mass_scale", default_value="1.0"),
+            DeclareLaunchArgument("push_ns", default_value="0.0"),
+            DeclareLaunchArgument("push_time_s", default_value="-1.0")]
+    factors = PythonExpression(["[float(", arg("mass_scale"), ")] * 5"])
+    return LaunchDescription(args + [
+        Node(package="biped_locomotion", executable="planner_node", name="planner", output="screen",
+             parameters=[{"use_sim_time": True, "stride_m": arg("stride_m"), "period_s": arg("period_s")}]),
+        Node(package="biped_locomotion", executable="controller_node", name="controller", output="screen",
+             parameters=[{"mode": arg("mode")}]),
+        Node(package="biped_locomotion", executable="plant_node", name="plant", output="screen",
+             parameters=[{"mass_factors": factors, "inertia_factors": factors,
+                          "push_impulse_ns": arg("push_ns"), "push_time_s": arg("push_time_s")}]),
+    ])
