@@ -18,6 +18,15 @@ def _pyplot():
     return plt
 
 
+def _save(plt, fig, path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def stick_points(plan, times) -> np.ndarray:
     """Key points [len(times), 6, 2] (stance foot, knee, hip, head, swing knee, swing foot)."""
     ev = plan.evaluate(times)
@@ -68,12 +77,7 @@ def plot_plan(plan, path: str | Path) -> Path:
     axes[2].legend(fontsize=7)
     axes[2].set_title(f"J = {plan.cost:.4g} (J_L {plan.cost_continuous:.4g}, J_H {plan.cost_impulse:.4g}); "
                       f"impulses {np.round(plan.impulse_torques, 3).tolist()} N m s", fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_waist_family(plans, path: str | Path, label=lambda p: f"W = {p.spec.impulse_weight:g}") -> Path:
@@ -93,9 +97,4 @@ def plot_waist_family(plans, path: str | Path, label=lambda p: f"W = {p.spec.imp
     axes[1].set_title("centre of mass height")
     for ax in axes:
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)

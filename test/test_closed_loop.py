@@ -6,19 +6,6 @@ from biped_controller.closed_loop import run_loop, step_map_eigenvalue
 from biped_controller.control import ControllerConfig
 from biped_controller.plant import PlantConfig
 from biped_planner.gait import GaitSpec
-from biped_planner.planner import Planner
-
-
-@pytest.fixture(scope="module")
-def planner():
-    return Planner()
-
-
-@pytest.fixture(scope="module")
-def plan(planner):
-    p = planner.plan(GaitSpec())
-    assert p.success, p.message
-    return p
 
 
 def test_nominal_walk_and_stable_step_map(plan):

@@ -16,18 +16,6 @@ from biped_planner.trajectory import SwingPath
 MG = 12.0 * 9.81
 
 
-@pytest.fixture(scope="module")
-def planner():
-    return Planner()
-
-
-@pytest.fixture(scope="module")
-def plan(planner):
-    p = planner.plan(GaitSpec())
-    assert p.success, p.message
-    return p
-
-
 def test_default_plan_converges_within_its_constraints(plan):
     assert plan.constraint_violation < 1e-6
     assert plan.min_normal_force_n >= 0.2 * MG - 1e-6          # margin kept to the end of the step

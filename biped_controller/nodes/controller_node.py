@@ -14,17 +14,16 @@ adjust (bool), adjust_gain, stride/period thresholds.
 """
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
 import rclpy
 from biped_msgs.msg import ContactState, GaitPlan, GaitRequest, JointCommand, WalkerState
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from biped_planner.nodes.runtime import LATCHED, RELIABLE, run_node
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.joints import chain_effort_to_physical, PHYSICAL_JOINTS
 from biped_planner.model.params import ACTUATED_JOINTS, load_params
@@ -33,8 +32,6 @@ from biped_planner.nodes.messages import chain_state_from_joint_state, plan_from
 from ..control import ControllerConfig, WalkingController
 from ..gait_adjust import AdjustConfig, GaitAdjuster
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 ACTUATED_PHYSICAL = ("left_hip", "left_knee", "right_hip", "right_knee")
 _ACT_INDEX = [PHYSICAL_JOINTS.index(n) for n in ACTUATED_PHYSICAL]
 
@@ -66,12 +63,12 @@ class ControllerNode(Node):
         self.model = BipedModel(load_params(params_file or None))
         self.controller: WalkingController | None = None
         self.adjuster: GaitAdjuster | None = None
-        self.pub_cmd = self.create_publisher(JointCommand, "/biped/command", STATE_QOS)
-        self.pub_state = self.create_publisher(WalkerState, "/biped/walker_state", STATE_QOS)
-        self.pub_request = self.create_publisher(GaitRequest, "/biped/gait_request", STATE_QOS)
+        self.pub_cmd = self.create_publisher(JointCommand, "/biped/command", RELIABLE)
+        self.pub_state = self.create_publisher(WalkerState, "/biped/walker_state", RELIABLE)
+        self.pub_request = self.create_publisher(GaitRequest, "/biped/gait_request", RELIABLE)
         self.create_subscription(GaitPlan, "/biped/gait_plan", self._on_plan, LATCHED)
-        self.create_subscription(JointState, "/joint_states", self._on_joint_states, STATE_QOS)
-        self.create_subscription(ContactState, "/biped/contact", self._on_contact, STATE_QOS)
+        self.create_subscription(JointState, "/joint_states", self._on_joint_states, RELIABLE)
+        self.create_subscription(ContactState, "/biped/contact", self._on_contact, RELIABLE)
         self.create_timer(0.1, self._watchdog, clock=rclpy.clock.Clock())   # wall clock
         self._js: JointState | None = None
         self._contact: ContactState | None = None
@@ -222,16 +219,7 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args if args is not None else sys.argv)
-    node = ControllerNode()
-    try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_node(ControllerNode, args)
 
 
 if __name__ == "__main__":

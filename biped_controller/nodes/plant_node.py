@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import collections
 import math
-import sys
 import time
 
 import numpy as np
@@ -31,11 +30,11 @@ import rclpy
 from biped_msgs.msg import ContactState, GaitPlan, JointCommand
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String
 
+from biped_planner.nodes.runtime import LATCHED, RELIABLE, run_node
 from biped_planner.model.joints import PHYSICAL_JOINTS, physical_to_chain
 from biped_planner.model.urdf import biped_urdf
 from biped_planner.nodes.messages import plan_from_msg
@@ -43,8 +42,6 @@ from biped_planner.nodes.messages import plan_from_msg
 from ..plant import Plant, PlantConfig
 from .controller_node import ACTUATED_PHYSICAL
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def stamp_of(t: float) -> Time:
@@ -85,12 +82,12 @@ class PlantNode(Node):
         self.plant = Plant(self.config)
         self.started = False
         self.pub_clock = self.create_publisher(Clock, "/clock", 10)
-        self.pub_js = self.create_publisher(JointState, "/joint_states", STATE_QOS)
-        self.pub_imu = self.create_publisher(Imu, "/biped/imu", STATE_QOS)
-        self.pub_contact = self.create_publisher(ContactState, "/biped/contact", STATE_QOS)
+        self.pub_js = self.create_publisher(JointState, "/joint_states", RELIABLE)
+        self.pub_imu = self.create_publisher(Imu, "/biped/imu", RELIABLE)
+        self.pub_contact = self.create_publisher(ContactState, "/biped/contact", RELIABLE)
         self.pub_desc = self.create_publisher(String, "/robot_description", LATCHED)
         self.pub_desc.publish(String(data=biped_urdf(self.plant.params)))
-        self.create_subscription(JointCommand, "/biped/command", self._on_command, STATE_QOS)
+        self.create_subscription(JointCommand, "/biped/command", self._on_command, RELIABLE)
         self.create_subscription(Float64MultiArray, "/biped/effort_controller/commands", self._on_effort, 10)
         self.create_subscription(GaitPlan, "/biped/gait_plan", self._on_plan, LATCHED)
         self._u, self._du = np.zeros(4), np.zeros(4)
@@ -235,16 +232,7 @@ class PlantNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args if args is not None else sys.argv)
-    node = PlantNode()
-    try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_node(PlantNode, args)
 
 
 if __name__ == "__main__":

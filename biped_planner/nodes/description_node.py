@@ -6,18 +6,14 @@ Run: ``ros2 run biped_locomotion description_node`` or ``biped node description`
 """
 from __future__ import annotations
 
-import sys
 
-import rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
+from .runtime import LATCHED, run_node
 from biped_planner.model.params import load_params
 from biped_planner.model.urdf import biped_urdf, chain_urdf
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class DescriptionNode(Node):
@@ -35,18 +31,7 @@ class DescriptionNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args if args is not None else sys.argv)
-    node = None
-    try:
-        node = DescriptionNode()
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_node(DescriptionNode, args)
 
 
 if __name__ == "__main__":

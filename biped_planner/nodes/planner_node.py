@@ -17,17 +17,15 @@ planned at start-up.
 """
 from __future__ import annotations
 
-import sys
 import threading
 
-import rclpy
 from biped_msgs.msg import ContactState, GaitPlan, GaitRequest
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+from .runtime import LATCHED, RELIABLE, run_node
 from biped_planner.gait import GaitSpec, GaitSpecError, PlannerOptions
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.params import load_params
@@ -36,8 +34,6 @@ from biped_planner.planner import Planner
 from .markers import robot_markers
 from .messages import SPEC_FIELDS, failure_msg, plan_to_msg, spec_from_request
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
 class PlannerNode(Node):
@@ -158,16 +154,7 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args if args is not None else sys.argv)
-    node = PlannerNode()
-    try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_node(PlannerNode, args)
 
 
 if __name__ == "__main__":
