@@ -2,6 +2,8 @@
 
 Cold: from the default initial guess (the Fourier methods) or from the Fourier plan (the
 collocation, as specified: it is the cross-check warm-started from the Fourier optimum).
+Two collocations: legs and swing foot free (the cross-check: a lower bound), and with the
+swing foot held on the Fourier plan's path (isolates what the 2-mode waist series costs).
 Warm: a re-solve of the same request from the previous solution. Build and compile times are
 excluded (reported once). Medians over ``repeats`` runs on this machine.
 """
@@ -37,30 +39,32 @@ def bench_planner(repeats: int = 5, spec: GaitSpec | None = None, out=print) -> 
     from .collocation import plan_collocation
 
     fourier = planner.plan(spec, use_last=False)
-    t0 = time.perf_counter()
-    col_first = plan_collocation(spec.replace(method="collocation"), fourier, planner.model, planner.options)
-    cold = [plan_collocation(spec.replace(method="collocation"), fourier, planner.model, planner.options)
-            for _ in range(repeats)]
-    warm = [plan_collocation(spec.replace(method="collocation"), fourier, planner.model, planner.options,
-                             warm_start=cold[-1]) for _ in range(repeats)]
-    results["collocation"] = _summary(cold, warm, col_first.build_time_s, time.perf_counter() - t0)
-
+    col_spec = spec.replace(method="collocation")
+    for key, swing in (("collocation", "free"), ("collocation-path", "path")):
+        t0 = time.perf_counter()
+        solve = lambda start: plan_collocation(col_spec, start, planner.model, planner.options, swing=swing)
+        first = solve(fourier)
+        cold = [solve(fourier) for _ in range(repeats)]          # from the Fourier plan
+        warm = [solve(cold[-1]) for _ in range(repeats)]         # from its own solution
+        results[key] = _summary(cold, warm, first.build_time_s, time.perf_counter() - t0)
     out(f"Planner benchmark: default gait (S = {spec.stride_m} m, t_f = {spec.period_s} s, W = "
         f"{spec.impulse_weight}, N = {spec.modes}, torso {spec.torso}); medians of {repeats} runs")
     out(f"{'method':<15}{'cold ms':>10}{'iters':>7}{'warm ms':>10}{'iters':>7}{'J':>12}{'build s':>9}  ok")
     for method, r in results.items():
         out(f"{method:<15}{r['cold_ms']:>10.1f}{r['cold_iters']:>7.0f}{r['warm_ms']:>10.1f}"
             f"{r['warm_iters']:>7.0f}{r['cost']:>12.6f}{r['build_s']:>9.2f}  {r['success']}")
-    sqp, col = results["fourier-sqp"], results["collocation"]
-    ratio_cold = col["cold_ms"] / sqp["cold_ms"]
-    gap = (sqp["cost"] - col["cost"]) / col["cost"]
-    out(f"collocation / fourier-sqp solve time: cold {ratio_cold:.1f}x, warm "
-        f"{col['warm_ms'] / sqp['warm_ms']:.1f}x; fourier-ipopt / fourier-sqp cold "
-        f"{results['fourier-ipopt']['cold_ms'] / sqp['cold_ms']:.1f}x")
-    out(f"cost gap: J_fourier = {sqp['cost']:.6f}, J_collocation = {col['cost']:.6f} "
-        f"(Fourier {100 * gap:+.2f} % above the collocation bound)")
-    results["ratio_collocation_over_sqp_cold"] = ratio_cold
-    results["cost_gap_fraction"] = gap
+    sqp = results["fourier-sqp"]
+    out(f"fourier-ipopt / fourier-sqp cold solve time: {results['fourier-ipopt']['cold_ms'] / sqp['cold_ms']:.1f}x")
+    for key, what in (("collocation", "legs and swing foot free"),
+                      ("collocation-path", "swing foot on the Fourier plan's path")):
+        col = results[key]
+        ratio_cold = col["cold_ms"] / sqp["cold_ms"]
+        gap = (sqp["cost"] - col["cost"]) / col["cost"]
+        out(f"{key} ({what}): {ratio_cold:.1f}x the fourier-sqp cold time, "
+            f"{col['warm_ms'] / sqp['warm_ms']:.1f}x warm; J_fourier = {sqp['cost']:.6f} is "
+            f"{100 * gap:+.2f} % above its J = {col['cost']:.6f}")
+        results[f"ratio_{key}_over_sqp_cold"] = ratio_cold
+        results[f"cost_gap_{key}"] = gap
     return results
 
 
