@@ -192,7 +192,7 @@ class ControllerNode(Node):
         self.pub_state.publish(msg)
 
     def _watchdog(self):
-        if self.mode == WalkerState.MODE_WALKING and self._last_state_wall is not None \
+        if self.mode != WalkerState.MODE_SAFE and self._last_state_wall is not None \
                 and time.monotonic() - self._last_state_wall > self.state_timeout_s:
             self.mode = WalkerState.MODE_SAFE
             self.reason = f"no state for {self.state_timeout_s:g} s (wall clock): damping only"
