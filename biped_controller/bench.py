@@ -3,7 +3,6 @@ one-process demo: three nodes, one executor, topics) and without ROS (the same p
 controller cores in one Python loop), and the controller's callback latency."""
 from __future__ import annotations
 
-import numpy as np
 
 
 def bench_loop(steps: int = 10, out=print) -> dict:

@@ -2,7 +2,6 @@
 import os
 import time
 
-import numpy as np
 import pytest
 
 from biped_controller.gait_adjust import AdjustConfig, GaitAdjuster
