@@ -48,3 +48,21 @@ def test_new_plan_is_taken_at_a_step_boundary(planner, plan):
     np.testing.assert_allclose(strides[:4], 0.2, atol=0.01)
     np.testing.assert_allclose(strides[-10:], 0.24, atol=0.01)
     assert np.all(np.abs(r.errors).max(axis=1) < 0.2)      # nothing jumps at the switch of plans
+
+
+def test_phase_reference_reproduces_the_exact_plan(plan):
+    """The reference h(s) is the plan itself re-expressed in the phase: compared with the exact
+    evaluator at random times (not at its interpolation points) to 1e-7 rad."""
+    from biped_controller.reference import PhaseReference
+
+    ref = PhaseReference(plan)
+    t = np.random.default_rng(5).uniform(0.0, plan.period_s, 200)
+    ev = plan.evaluate(t)
+    s = (ev["com"][:, 0] - ref.com_x0) / (ref.com_x1 - ref.com_x0)
+    h, h1, _ = ref.evaluate(s)
+    assert np.max(np.abs(h.T - ev["q"][:, 1:5])) < 1e-7
+    # and its phase derivative times the measured phase rate gives the plan's joint rates
+    model = plan.evaluator().model
+    sdot = np.array([float(np.asarray(model.com_velocity(q, qd))[0, 0]) for q, qd in zip(ev["q"], ev["qd"])])
+    sdot /= ref.com_x1 - ref.com_x0
+    assert np.max(np.abs((h1 * sdot).T - ev["qd"][:, 1:5])) < 1e-5
