@@ -21,13 +21,13 @@ import rclpy
 from biped_msgs.msg import ContactState, GaitPlan, GaitRequest, JointCommand, WalkerState
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectoryPoint
 
 from biped_planner.nodes.runtime import LATCHED, RELIABLE, run_node
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.joints import chain_effort_to_physical, PHYSICAL_JOINTS
 from biped_planner.model.params import ACTUATED_JOINTS, load_params
 from biped_planner.nodes.messages import chain_state_from_joint_state, plan_from_msg, request_from_spec
+from biped_planner.nodes.messages import float64_array as _f64
 
 from ..control import ControllerConfig, WalkingController
 from ..gait_adjust import AdjustConfig, GaitAdjuster
@@ -134,7 +134,7 @@ class ControllerNode(Node):
             self.mode, self.reason = WalkerState.MODE_STOPPED, f"robot fell: {c.fall_reason}"
         if self.controller is None or self.mode != WalkerState.MODE_WALKING:
             u = np.zeros(4) if self.controller is None else self.controller.safe_output(qd)
-            cmd.effort = physical_efforts(u, c.stance_leg).tolist()
+            cmd.effort = _f64(physical_efforts(u, c.stance_leg))
             cmd.switch_impulse = [0.0] * 4
             self.pub_cmd.publish(cmd)
             self._last_cmd = cmd
@@ -143,8 +143,8 @@ class ControllerNode(Node):
         if self._step_index != c.step_index:
             self._on_touchdown(t, q, qd, c)
         out = self.controller.compute(t, q, qd)
-        cmd.effort = physical_efforts(out.u, c.stance_leg).tolist()
-        cmd.switch_impulse = physical_efforts(out.du_switch, c.stance_leg).tolist()
+        cmd.effort = _f64(physical_efforts(out.u, c.stance_leg))
+        cmd.switch_impulse = _f64(physical_efforts(out.du_switch, c.stance_leg))
         self.pub_cmd.publish(cmd)
         self._last_cmd = cmd
         self.errors.append(out.error)
@@ -173,13 +173,11 @@ class ControllerNode(Node):
         msg = WalkerState()
         msg.header.stamp = stamp
         msg.joint_names = list(ACTUATED_JOINTS)
-        fb = JointTrajectoryPoint(positions=q[1:5].tolist(), velocities=qd[1:5].tolist())
-        msg.feedback = fb
-        msg.output = JointTrajectoryPoint(effort=[float(x) for x in u])
+        msg.feedback.positions, msg.feedback.velocities = _f64(q[1:5]), _f64(qd[1:5])
+        msg.output.effort = _f64(u)
         if out is not None:
-            msg.reference = JointTrajectoryPoint(positions=[float(x) for x in out.reference])
-            msg.error = JointTrajectoryPoint(positions=[float(x) for x in out.error],
-                                             velocities=[float(x) for x in out.error_rate])
+            msg.reference.positions = _f64(out.reference)
+            msg.error.positions, msg.error.velocities = _f64(out.error), _f64(out.error_rate)
             msg.phase = float(out.phase)
         msg.step_index = c.step_index
         msg.stance_leg = c.stance_leg

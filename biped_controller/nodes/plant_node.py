@@ -37,6 +37,7 @@ from std_msgs.msg import Float64MultiArray, String
 from biped_planner.nodes.runtime import LATCHED, RELIABLE, run_node
 from biped_planner.model.joints import PHYSICAL_JOINTS, physical_to_chain
 from biped_planner.model.urdf import biped_urdf
+from biped_planner.nodes.messages import float64_array as _f64
 from biped_planner.nodes.messages import plan_from_msg
 
 from ..plant import Plant, PlantConfig
@@ -210,7 +211,7 @@ class PlantNode(Node):
         js = JointState()
         js.header.stamp = stamp
         js.name = list(names)
-        js.position, js.velocity, js.effort = d_pos.tolist(), d_vel.tolist(), d_eff.tolist()
+        js.position, js.velocity, js.effort = _f64(d_pos), _f64(d_vel), _f64(d_eff)
         self._publish(self.pub_js, js, "/joint_states")
 
     def _contact_msg(self, stamp) -> ContactState:
@@ -221,7 +222,7 @@ class PlantNode(Node):
         msg.stance_leg = p.stance_leg
         msg.left_in_contact, msg.right_in_contact = bool(c["left"]), bool(c["right"])
         msg.step_index = int(p.step_index)
-        msg.ground_force = [float(x) for x in c["ground_force_n"]]
+        msg.ground_force = _f64(c["ground_force_n"])
         msg.stance_foot_x_m = float(p.stance_foot_x)
         msg.fallen, msg.fall_reason = bool(p.fallen), p.fall_reason
         return msg

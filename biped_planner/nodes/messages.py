@@ -6,6 +6,7 @@ so ``plan_from_msg(plan_to_msg(p))`` evaluates identically to ``p``.
 """
 from __future__ import annotations
 
+import array
 import math
 
 import numpy as np
@@ -138,3 +139,8 @@ def chain_state_from_joint_state(joint_state, stance_leg: str):
     except KeyError as exc:
         raise ValueError(f"joint_states: missing joint {exc.args[0]}") from None
     return physical_to_chain(pos, stance_leg), physical_to_chain(vel, stance_leg)
+
+
+def float64_array(values) -> array.array:
+    """A float64[] field value: array.array skips rclpy's per-element checks of a list."""
+    return array.array("d", np.asarray(values, dtype=float).ravel())
