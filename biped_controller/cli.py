@@ -187,6 +187,19 @@ def _cmd_demo(args) -> int:
     return 0 if not result["fell"] and result["steps_walked"] >= args.steps else 1
 
 
+def _cmd_analyze(args) -> int:
+    from .analysis import BagError, analyze_bag, summary_lines
+
+    try:
+        report = analyze_bag(args.bag, args.out)
+    except BagError as exc:
+        raise UsageError(str(exc)) from None
+    for line in summary_lines(report):
+        sys.stdout.write(line + "\n")
+    sys.stdout.write(f"wrote {args.out}/report.md, report.json and {len(report['figures'])} figures\n")
+    return 0
+
+
 # ----------------------------------------------------------------------------- nodes
 #: ``biped node NAME`` -> module with a ``main(args)`` taking ROS arguments.
 NODES = {
@@ -247,6 +260,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--replan-at-step", type=int, default=5)
     p.add_argument("--no-eigenvalue", action="store_true", help="skip the step-to-step map estimate")
     p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("analyze", help="figures and a report of a recorded run")
+    p.add_argument("bag", help="rosbag2 folder or .mcap file")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.set_defaults(func=_cmd_analyze)
 
     p = sub.add_parser("node", help="run a ROS 2 node (also: ros2 run biped_locomotion <name>_node)")
     p.add_argument("name", choices=sorted(NODES))

@@ -1,0 +1,320 @@
+"""The run analysis (``biped_controller.analysis.analyze_bag``) on bags written here.
+
+Until the bag recorder exists, the fixture writes rosbag2 folders itself: the closed loop
+without ROS (Plant + WalkingController on the plan of ``plan_gait()``) produces the messages
+the demo's nodes publish (real biped_msgs / sensor_msgs objects, stamped with sim time,
+serialized with ``rclpy.serialization``), written with mcap's Writer under ``ros2msg``
+schemas built from the installed .msg files, plus a rosbag2 metadata.yaml.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from biped_controller.analysis import FIGURES, analyze_bag
+
+SHARE = Path(sys.prefix) / "share"
+PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
+              "uint32", "int64", "uint64", "string", "wstring"}
+STEPS = 6
+
+
+# ----------------------------------------------------------------------------- bag writing
+def _msg_path(pkg: str, name: str) -> Path:
+    return SHARE / pkg / "msg" / f"{name}.msg"
+
+
+def _deps(pkg: str, name: str) -> list[tuple[str, str]]:
+    """Message types a .msg file uses, in order (pkg, name)."""
+    out = []
+    for line in _msg_path(pkg, name).read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        ftype = re.sub(r"\[.*\]$", "", line.split()[0])
+        base = re.sub(r"<=\d+$", "", ftype)
+        if base in PRIMITIVES:
+            continue
+        out.append(tuple(base.split("/")) if "/" in base else (pkg, base))
+    return out
+
+
+def ros2msg_schema(type_name: str) -> str:
+    """The concatenated ros2msg definition rosbag2 stores (main text, then each dependency)."""
+    pkg, _, name = type_name.split("/")
+    text = _msg_path(pkg, name).read_text()
+    seen, order, stack = set(), [], list(reversed(_deps(pkg, name)))
+    while stack:
+        dep = stack.pop()
+        if dep in seen:
+            continue
+        seen.add(dep)
+        order.append(dep)
+        stack.extend(reversed(_deps(*dep)))
+    for p, n in order:
+        text += "\n" + "=" * 80 + f"\nMSG: {p}/{n}\n" + _msg_path(p, n).read_text()
+    return text
+
+
+def write_bag(folder: Path, records, skip=()) -> Path:
+    """A rosbag2 folder (metadata.yaml + <folder>_0.mcap) of (topic, type_name, msg, t_ns)."""
+    from mcap.writer import Writer
+    from rclpy.serialization import serialize_message
+
+    folder.mkdir(parents=True)
+    mcap_path = folder / f"{folder.name}_0.mcap"
+    counts, types = {}, {}
+    with open(mcap_path, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="test_analysis")
+        schemas, channels = {}, {}
+        for topic, type_name, msg, t_ns in records:
+            if topic in skip:
+                continue
+            if type_name not in schemas:
+                schemas[type_name] = w.register_schema(type_name, "ros2msg", ros2msg_schema(type_name).encode())
+            if topic not in channels:
+                channels[topic] = w.register_channel(topic, "cdr", schemas[type_name])
+            w.add_message(channels[topic], log_time=t_ns, publish_time=t_ns, data=serialize_message(msg))
+            counts[topic] = counts.get(topic, 0) + 1
+            types[topic] = type_name
+        w.finish()
+    times = [r[3] for r in records if r[0] not in skip]
+    topics = "".join(
+        f"    - topic_metadata:\n        name: {t}\n        type: {types[t]}\n        serialization_format: cdr\n"
+        f"        offered_qos_profiles: []\n        type_description_hash: ''\n      message_count: {n}\n"
+        for t, n in counts.items())
+    (folder / "metadata.yaml").write_text(
+        "rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n"
+        f"  duration:\n    nanoseconds: {max(times) - min(times)}\n"
+        f"  starting_time:\n    nanoseconds_since_epoch: {min(times)}\n"
+        f"  message_count: {sum(counts.values())}\n  topics_with_message_count:\n{topics}"
+        "  compression_format: ''\n  compression_mode: ''\n"
+        f"  relative_file_paths:\n    - {mcap_path.name}\n"
+        f"  files:\n    - path: {mcap_path.name}\n"
+        f"      starting_time:\n        nanoseconds_since_epoch: {min(times)}\n"
+        f"      duration:\n        nanoseconds: {max(times) - min(times)}\n      message_count: {sum(counts.values())}\n"
+        "  custom_data: ~\n  ros_distro: jazzy\n")
+    return folder
+
+
+# ----------------------------------------------------------------------------- the run
+def simulate(plan, steps: int, plant_config=None):
+    """The closed loop without ROS, producing the messages of the demo's nodes in lockstep:
+    the plant's state at t (clock, joint_states, imu, contact), the controller's answer stamped
+    t (command, walker_state), then one control period. Returns (records, plant)."""
+    from biped_msgs.msg import ContactState, JointCommand, WalkerState
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu, JointState
+
+    from biped_controller.closed_loop import start_state
+    from biped_controller.control import ControllerConfig, WalkingController
+    from biped_controller.plant import Plant, PlantConfig
+    from biped_planner.model.joints import PHYSICAL_JOINTS, chain_effort_to_physical
+    from biped_planner.model.params import ACTUATED_JOINTS
+    from biped_planner.nodes.messages import plan_to_msg
+
+    act = [PHYSICAL_JOINTS.index(n) for n in ("left_hip", "left_knee", "right_hip", "right_knee")]
+
+    def stamp(t):
+        ns = int(round(t * 1e9))
+        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), ns
+
+    def phys4(u4, leg):
+        return [float(x) for x in chain_effort_to_physical(np.concatenate([[0.0], u4]), leg)[act]]
+
+    model = plan.evaluator().model
+    plant = Plant(plant_config or PlantConfig())
+    ctl = WalkingController(model, plan, ControllerConfig())
+    q0, qd0 = start_state(plan)
+    plant.reset(q0, qd0, "left")
+    ctl.start_step(0.0, plant.q, plant.qd, 0)
+    recs = [("/biped/gait_plan", "biped_msgs/msg/GaitPlan", plan_to_msg(plan, stamp=Time()), 0)]
+    step = 0
+    while True:
+        st, ns = stamp(plant.t)
+        recs.append(("/clock", "rosgraph_msgs/msg/Clock", Clock(clock=st), ns))
+        names, pos, vel, eff = plant.physical_joint_state()
+        js = JointState(name=names, position=pos.tolist(), velocity=vel.tolist(), effort=eff.tolist())
+        js.header.stamp = st
+        recs.append(("/joint_states", "sensor_msgs/msg/JointState", js, ns))
+        imu = Imu()
+        imu.header.stamp, imu.header.frame_id = st, "torso"
+        pitch = float(plant.q[:3].sum())
+        imu.orientation.w, imu.orientation.y = math.cos(pitch / 2), math.sin(pitch / 2)
+        recs.append(("/biped/imu", "sensor_msgs/msg/Imu", imu, ns))
+        c = plant.contact_state()
+        cs = ContactState(stance_leg=plant.stance_leg, left_in_contact=c["left"], right_in_contact=c["right"],
+                          step_index=plant.step_index, ground_force=[float(x) for x in c["ground_force_n"]],
+                          stance_foot_x_m=float(plant.stance_foot_x), fallen=plant.fallen,
+                          fall_reason=plant.fall_reason)
+        cs.header.stamp = st
+        recs.append(("/biped/contact", "biped_msgs/msg/ContactState", cs, ns))
+        # the controller's answer (as controller_node.control)
+        if plant.step_index != step:
+            step = plant.step_index
+            ctl.start_step(plant.t, plant.q, plant.qd, step)
+        leg = plant.stance_leg
+        ws = WalkerState(joint_names=list(ACTUATED_JOINTS), step_index=step, stance_leg=leg,
+                         stride_m=float(plan.spec.stride_m), period_s=float(plan.period_s), fallen=plant.fallen)
+        ws.header.stamp = st
+        ws.feedback.positions, ws.feedback.velocities = plant.q[1:5].tolist(), plant.qd[1:5].tolist()
+        if plant.fallen:
+            u, du = ctl.safe_output(plant.qd), np.zeros(4)
+            ws.mode, ws.reason = "stopped", f"robot fell: {plant.fall_reason}"
+        else:
+            o = ctl.compute(plant.t, plant.q, plant.qd)
+            u, du = o.u, o.du_switch
+            ws.mode = "walking"
+            ws.reference.positions, ws.error.positions = o.reference.tolist(), o.error.tolist()
+            ws.error.velocities, ws.phase = o.error_rate.tolist(), float(o.phase)
+        ws.output.effort = [float(x) for x in u]
+        cmd = JointCommand(joint_names=["left_hip", "left_knee", "right_hip", "right_knee"],
+                           effort=phys4(u, leg), switch_impulse=phys4(du, leg), step_index=step)
+        cmd.header.stamp = st
+        recs.append(("/biped/command", "biped_msgs/msg/JointCommand", cmd, ns))
+        recs.append(("/biped/walker_state", "biped_msgs/msg/WalkerState", ws, ns))
+        if plant.fallen or plant.step_index >= steps or plant.t > 3 * plan.period_s * (steps + 1):
+            return recs, plant
+        plant.advance(u, du, 1e-3)
+
+
+@pytest.fixture(scope="module")
+def run():
+    from biped_planner.planner import plan_gait
+
+    plan = plan_gait()
+    assert plan.success, plan.message
+    recs, plant = simulate(plan, STEPS)
+    assert plant.step_index == STEPS and not plant.fallen
+    return plan, recs, plant
+
+
+@pytest.fixture(scope="module")
+def report(run, tmp_path_factory):
+    plan, recs, _ = run
+    base = tmp_path_factory.mktemp("analysis")
+    bag = write_bag(base / "walk", recs)
+    return analyze_bag(bag, base / "out"), base / "out"
+
+
+# ----------------------------------------------------------------------------- tests
+def test_every_figure_and_the_reports_are_written(report):
+    rep, out = report
+    assert rep["problems"] == [] and rep["missing_topics"] == [], (rep["problems"], rep["missing_topics"])
+    assert sorted(Path(f).name for f in rep["figures"]) == sorted(FIGURES)
+    for f in rep["figures"]:
+        assert Path(f).stat().st_size > 10_000, f
+    assert rep["skipped_figures"] == {}
+    assert json.loads((out / "report.json").read_text()) == rep
+    md = (out / "report.md").read_text()
+    assert "Steps walked: **6**" in md and "No fall." in md
+
+
+def test_steps_strides_and_tracking(run, report):
+    plan, _, plant = run
+    rep, _ = report
+    assert rep["steps"] == STEPS == plant.step_index and rep["fell"] is False
+    strikes = [e for e in plant.events if e.kind == "heel_strike"]
+    # the step time is the strike itself (the plant ends the control period there)
+    np.testing.assert_allclose([e["time_s"] for e in rep["step_events"]], [e.time_s for e in strikes], atol=1e-9)
+    np.testing.assert_allclose([e["stride_m"] for e in rep["step_events"]], plan.spec.stride_m, atol=2e-3)
+    np.testing.assert_allclose([e["duration_s"] for e in rep["step_events"]], plan.period_s, atol=5e-3)
+    rms = rep["tracking"]["rms_error_rad"]
+    assert set(rms) == {"stance_knee", "stance_hip", "swing_hip", "swing_knee"}
+    assert all(math.isfinite(v) and v < math.radians(0.05) for v in rms.values()), rms
+
+
+def test_costs_against_the_plan(run, report):
+    plan, _, _ = run
+    rep, _ = report
+    c, e = rep["costs"], rep["energy"]
+    assert c["complete_steps"] == STEPS and "/biped/command" in c["effort_source"]
+    assert c["plan_J_L"] == pytest.approx(plan.cost_continuous)
+    # measured: J_L per step 10.067 against the plan's 10.017 (+0.5 %); J_H 1.392 against 1.406
+    assert c["J_L_per_step_mean"] == pytest.approx(plan.cost_continuous, rel=0.2), c["J_L_per_step"]
+    for jl in c["J_L_per_step"]:
+        assert jl == pytest.approx(plan.cost_continuous, rel=0.2)
+    # the controller's invariant impulses are the plan's on the orbit (to 5.6e-3 N m s, measured:
+    # the command in force was computed up to one period before the strike)
+    assert c["impulse_weight"] == plan.spec.impulse_weight
+    assert len(c["J_H_per_switch"]) == STEPS
+    assert c["J_H_per_switch_mean"] == pytest.approx(plan.cost_impulse, rel=0.05)
+    assert c["max_abs_impulse_minus_plan_nms"] < 0.01
+    # positive work and COT: measured 4.495 J per step and COT 0.1909 (the plan's 4.495 J, 0.1909)
+    assert len(e["positive_work_per_step_j"]) == STEPS
+    assert 0 < e["cost_of_transport"] < 1
+    assert e["cost_of_transport"] == pytest.approx(e["plan_cost_of_transport"], rel=0.1)
+    assert e["distance_m"] == pytest.approx(STEPS * plan.spec.stride_m, abs=0.01)
+
+
+def test_bag_without_walker_state_says_what_is_missing(run, tmp_path):
+    _, recs, _ = run
+    bag = write_bag(tmp_path / "no_walker", recs, skip={"/biped/walker_state"})
+    rep = analyze_bag(bag / "no_walker_0.mcap", tmp_path / "out")     # the .mcap file itself
+    assert rep["missing_topics"] == ["/biped/walker_state"]
+    assert set(rep["skipped_figures"]) == {"joint_tracking.png", "tracking_error.png"}
+    assert all("/biped/walker_state" in why for why in rep["skipped_figures"].values())
+    assert rep["tracking"] is None and rep["steps"] == STEPS
+    # torques fall back on the commands; energy and J_L still come from commands x joint rates
+    assert (tmp_path / "out" / "torques.png").exists() and rep["costs"]["J_L_per_step_mean"] > 0
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "**Missing:** `/biped/walker_state`" in md
+    assert "joint_tracking.png: **skipped**, missing /biped/walker_state" in md
+
+
+def test_efforts_from_walker_state_without_commands(run, report, tmp_path):
+    _, recs, _ = run
+    bag = write_bag(tmp_path / "walker_only", recs, skip={"/biped/command", "/joint_states"})
+    rep = analyze_bag(bag, tmp_path / "out")
+    assert set(rep["missing_topics"]) == {"/biped/command", "/joint_states"}
+    assert set(rep["skipped_figures"]) == {"stick_figure.png", "paths.png"}
+    c = rep["costs"]
+    assert c["effort_source"].startswith("/biped/walker_state output.effort")
+    # the same efforts and rates, through the other topic
+    assert c["J_L_per_step_mean"] == pytest.approx(report[0]["costs"]["J_L_per_step_mean"], rel=1e-9)
+    assert rep["energy"]["cost_of_transport"] == pytest.approx(report[0]["energy"]["cost_of_transport"], rel=1e-9)
+    assert "J_H_per_switch" not in c and "J_H: skipped (no /biped/command)" in rep["notes"]
+
+
+def test_a_fall_is_reported(run, tmp_path):
+    from biped_controller.plant import PlantConfig
+
+    plan = run[0]
+    recs, plant = simulate(plan, STEPS, PlantConfig(push_impulse_ns=3.0, push_time_s=0.9))
+    assert plant.fallen
+    rep = analyze_bag(write_bag(tmp_path / "fall", recs), tmp_path / "out")
+    assert rep["fell"] is True and rep["fall"]["reason"] == plant.fall_reason
+    assert rep["fall"]["time_s"] == pytest.approx(plant.t, abs=1e-9)
+    assert rep["steps"] == plant.step_index
+    assert f"**FALL** at t = {plant.t:.3f} s" in (tmp_path / "out" / "report.md").read_text()
+    assert len(rep["figures"]) == len(FIGURES)
+
+
+def test_a_truncated_bag_keeps_what_was_recorded(report, tmp_path):
+    """A recorder killed mid-run leaves an MCAP without its summary: read up to the cut."""
+    rep_full, _ = report
+    folder = Path(rep_full["files"][0]).parent
+    data = (folder / "walk_0.mcap").read_bytes()
+    (tmp_path / "cut").mkdir()
+    (tmp_path / "cut" / "cut_0.mcap").write_bytes(data[: len(data) // 2])
+    rep = analyze_bag(tmp_path / "cut", tmp_path / "out")
+    assert len(rep["problems"]) == 1 and "read stopped after" in rep["problems"][0]
+    assert 0 < rep["steps"] < STEPS and len(rep["figures"]) == len(FIGURES)
+    assert rep["costs"]["complete_steps"] == rep["steps"]
+
+
+def test_not_a_bag(tmp_path):
+    from biped_controller.analysis import BagError
+
+    with pytest.raises(BagError, match="no .mcap file"):
+        analyze_bag(tmp_path, tmp_path / "out")
+    with pytest.raises(BagError, match="no such file"):
+        analyze_bag(tmp_path / "nope", tmp_path / "out")
