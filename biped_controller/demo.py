@@ -8,6 +8,7 @@ without ROS), sim and wall time, and the plans used.
 """
 from __future__ import annotations
 
+import collections
 import json
 import os
 import time
@@ -42,6 +43,7 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     from rclpy.parameter import Parameter
 
     from biped_planner.nodes.planner_node import PlannerNode
+    from biped_planner.nodes.runtime import RELIABLE, counted_publisher
 
     from .nodes.controller_node import ControllerNode
     from .nodes.plant_node import PlantNode
@@ -65,7 +67,8 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         executor = EventsExecutor(context=context)
         for n in (planner, controller, plant):
             executor.add_node(n)
-        request_pub = controller.create_publisher(GaitRequest, "/biped/gait_request", 10)
+        demo_sent = collections.Counter()
+        request_pub = counted_publisher(controller, demo_sent, GaitRequest, "/biped/gait_request", RELIABLE)
         wall0 = time.perf_counter()
         sim_wall0 = None
         last_step, replanned = -1, False
@@ -107,7 +110,8 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
             "real_time_factor": float(p.t / wall) if wall > 0 else float("nan"),
             "plans_used": int(controller.plans_taken), "replans_requested": int(controller.replans_requested),
             "planner_answers": int(planner.answers),
-            "messages_per_topic": dict(plant.messages_sent),
+            "messages_per_topic": dict(sum((n.messages_sent for n in (planner, controller, plant)),
+                                           collections.Counter(demo_sent))),
             "step_times_s": [float(e.time_s) for e in strides],
             "footholds_m": [float(x) for x in plant.footholds],
             "controller_latency_s": {"p50": _pct(controller.latencies_s, 50), "p99": _pct(controller.latencies_s, 99)},

@@ -14,6 +14,7 @@ adjust (bool), adjust_gain, stride/period thresholds.
 """
 from __future__ import annotations
 
+import collections
 import time
 
 import numpy as np
@@ -22,7 +23,7 @@ from biped_msgs.msg import ContactState, GaitPlan, GaitRequest, JointCommand, Wa
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from biped_planner.nodes.runtime import LATCHED, RELIABLE, run_node
+from biped_planner.nodes.runtime import LATCHED, RELIABLE, counted_publisher, run_node
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.joints import chain_effort_to_physical, PHYSICAL_JOINTS
 from biped_planner.model.params import ACTUATED_JOINTS, load_params
@@ -63,9 +64,10 @@ class ControllerNode(Node):
         self.model = BipedModel(load_params(params_file or None))
         self.controller: WalkingController | None = None
         self.adjuster: GaitAdjuster | None = None
-        self.pub_cmd = self.create_publisher(JointCommand, "/biped/command", RELIABLE)
-        self.pub_state = self.create_publisher(WalkerState, "/biped/walker_state", RELIABLE)
-        self.pub_request = self.create_publisher(GaitRequest, "/biped/gait_request", RELIABLE)
+        self.messages_sent = collections.Counter()         # per topic, what this node sent
+        self.pub_cmd = counted_publisher(self, self.messages_sent, JointCommand, "/biped/command", RELIABLE)
+        self.pub_state = counted_publisher(self, self.messages_sent, WalkerState, "/biped/walker_state", RELIABLE)
+        self.pub_request = counted_publisher(self, self.messages_sent, GaitRequest, "/biped/gait_request", RELIABLE)
         self.create_subscription(GaitPlan, "/biped/gait_plan", self._on_plan, LATCHED)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, RELIABLE)
         self.create_subscription(ContactState, "/biped/contact", self._on_contact, RELIABLE)

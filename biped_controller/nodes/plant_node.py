@@ -34,7 +34,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from biped_planner.nodes.runtime import LATCHED, RELIABLE, run_node
+from biped_planner.nodes.runtime import LATCHED, RELIABLE, counted_publisher, run_node
 from biped_planner.model.joints import PHYSICAL_JOINTS, physical_to_chain
 from biped_planner.model.urdf import biped_urdf
 from biped_planner.nodes.messages import float64_array as _f64
@@ -82,11 +82,12 @@ class PlantNode(Node):
         self.delay = collections.deque(maxlen=int(dp("delay_periods", 0)) + 1)
         self.plant = Plant(self.config)
         self.started = False
-        self.pub_clock = self.create_publisher(Clock, "/clock", 10)
-        self.pub_js = self.create_publisher(JointState, "/joint_states", RELIABLE)
-        self.pub_imu = self.create_publisher(Imu, "/biped/imu", RELIABLE)
-        self.pub_contact = self.create_publisher(ContactState, "/biped/contact", RELIABLE)
-        self.pub_desc = self.create_publisher(String, "/robot_description", LATCHED)
+        self.messages_sent = collections.Counter()         # per topic, what this node sent
+        self.pub_clock = counted_publisher(self, self.messages_sent, Clock, "/clock", 10)
+        self.pub_js = counted_publisher(self, self.messages_sent, JointState, "/joint_states", RELIABLE)
+        self.pub_imu = counted_publisher(self, self.messages_sent, Imu, "/biped/imu", RELIABLE)
+        self.pub_contact = counted_publisher(self, self.messages_sent, ContactState, "/biped/contact", RELIABLE)
+        self.pub_desc = counted_publisher(self, self.messages_sent, String, "/robot_description", LATCHED)
         self.pub_desc.publish(String(data=biped_urdf(self.plant.params)))
         self.create_subscription(JointCommand, "/biped/command", self._on_command, RELIABLE)
         self.create_subscription(Float64MultiArray, "/biped/effort_controller/commands", self._on_effort, 10)
@@ -95,7 +96,6 @@ class PlantNode(Node):
         self._last_publish_wall = time.monotonic()
         self.events = []
         self.footholds = []
-        self.messages_sent = collections.Counter()
         wall = rclpy.clock.Clock()
         if self.lockstep:
             self.create_timer(0.05, self._lockstep_watchdog, clock=wall)
@@ -229,7 +229,6 @@ class PlantNode(Node):
 
     def _publish(self, pub, msg, topic):
         pub.publish(msg)
-        self.messages_sent[topic] += 1
 
 
 def main(args=None):

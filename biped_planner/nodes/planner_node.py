@@ -17,6 +17,7 @@ planned at start-up.
 """
 from __future__ import annotations
 
+import collections
 import threading
 
 from biped_msgs.msg import ContactState, GaitPlan, GaitRequest
@@ -25,7 +26,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from .runtime import LATCHED, RELIABLE, run_node
+from .runtime import LATCHED, RELIABLE, counted_publisher, run_node
 from biped_planner.gait import GaitSpec, GaitSpecError, PlannerOptions
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.params import load_params
@@ -49,10 +50,11 @@ class PlannerNode(Node):
         self.model = BipedModel(load_params(params_file or None))
         self.planner = Planner(self.model, PlannerOptions(nodes=int(nodes)),
                                progress=lambda m: self.get_logger().info(m))
-        self.pub_response = self.create_publisher(GaitPlan, "/biped/gait_response", RELIABLE)
-        self.pub_plan = self.create_publisher(GaitPlan, "/biped/gait_plan", LATCHED)
-        self.pub_traj = self.create_publisher(JointTrajectory, "/biped/joint_trajectory", LATCHED)
-        self.pub_markers = self.create_publisher(MarkerArray, "/biped/markers", 10)
+        self.messages_sent = collections.Counter()         # per topic, what this node sent
+        self.pub_response = counted_publisher(self, self.messages_sent, GaitPlan, "/biped/gait_response", RELIABLE)
+        self.pub_plan = counted_publisher(self, self.messages_sent, GaitPlan, "/biped/gait_plan", LATCHED)
+        self.pub_traj = counted_publisher(self, self.messages_sent, JointTrajectory, "/biped/joint_trajectory", LATCHED)
+        self.pub_markers = counted_publisher(self, self.messages_sent, MarkerArray, "/biped/markers", 10)
         self.create_subscription(GaitRequest, "/biped/gait_request", self._on_request, RELIABLE)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, 10)
         self.create_subscription(ContactState, "/biped/contact", self._on_contact, 10)

@@ -26,3 +26,17 @@ def run_node(node_class, args=None) -> None:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+
+
+def counted_publisher(node, counts, msg_type, topic: str, qos):
+    """A publisher that counts what it sends in ``counts[topic]`` (the publishing side's
+    message counts, which a bag can be checked against)."""
+    pub = node.create_publisher(msg_type, topic, qos)
+    send = pub.publish
+
+    def publish(msg):
+        counts[topic] += 1
+        send(msg)
+
+    pub.publish = publish
+    return pub

@@ -1,0 +1,207 @@
+"""recorder_node: records topics of the graph into a rosbag2 MCAP bag (thin shell around
+:class:`biped_controller.bags.writer.BagWriter`).
+
+Topics are discovered as they appear (``get_topic_names_and_types`` polled on a timer) and
+subscribed raw: the CDR bytes go to the bag as they are, never deserialised. Each subscription
+adapts to the QoS its publishers offer (``get_publishers_info_by_topic``, as rosbag2 does):
+reliable if every publisher is reliable, else best effort; transient_local if every publisher
+is transient_local (so latched topics such as /biped/gait_plan and /robot_description are in
+the bag), else volatile. A topic seen with no publisher yet is subscribed when one appears.
+Log time = receive time (the middleware's reception timestamp), publish time = the sender's
+source timestamp, sequence = the publication sequence number.
+
+The bag is finished (summary, footer, metadata.yaml) on SIGINT/SIGTERM, on context shutdown
+and on destroy_node; every ``flush_period_s`` the open chunk is written, so after SIGKILL
+``biped bag recover`` saves everything up to the last flush.
+
+Parameters
+  output               bag folder (default rosbag2_YYYY_MM_DD-HH_MM_SS in the working dir)
+  topics               string array: record exactly these (plus ``regex`` matches); empty: all
+  regex                record topics matching this (Python ``re.fullmatch``)
+  exclude_regex        never record topics matching this
+  include_hidden_topics  record hidden topics (a name part starting with ``_``); default False
+  compression          zstd (default) | lz4 | none: MCAP chunk compression
+  chunk_size           bytes per chunk before compression (default 786432)
+  flush_period_s       finish the open chunk this often (default 1.0; <= 0: only when full)
+  discovery_period_s   graph polling period (default 0.25)
+  queue_depth          depth of the recording subscriptions (default 1000)
+"""
+from __future__ import annotations
+
+import importlib
+import re
+import sys
+import time
+from typing import Dict, Optional
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..bags.writer import DEFAULT_CHUNK_SIZE, BagWriter, default_bag_name, qos_dict
+
+
+def message_class(type_name: str):
+    """The Python class of ``pkg/msg/Type`` (None if its package does not import)."""
+    parts = type_name.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3:
+        return None
+    try:
+        return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
+    except (ImportError, AttributeError):
+        return None
+
+
+def offered_profile(qos) -> dict:
+    """An rclpy QoSProfile (as a publisher offers it) -> rosbag2's profile dict."""
+    return qos_dict(
+        history=int(qos.history), depth=int(qos.depth), reliability=int(qos.reliability),
+        durability=int(qos.durability), deadline_ns=qos.deadline.nanoseconds,
+        lifespan_ns=qos.lifespan.nanoseconds, liveliness=int(qos.liveliness),
+        liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
+
+
+def request_qos(offered, depth: int) -> QoSProfile:
+    """The recording subscription's QoS, adapted to all offers (rosbag2's adapt_request_to_offers)."""
+    reliable = bool(offered) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = bool(offered) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=max(1, int(depth)),
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def _hidden(topic: str) -> bool:
+    return any(part.startswith("_") for part in topic.split("/"))
+
+
+class RecorderNode(Node):
+    def __init__(self, node_name: str = "recorder", **kwargs):
+        super().__init__(node_name, **kwargs)
+        dp = lambda name, default: self.declare_parameter(name, default).value
+        output = dp("output", "") or default_bag_name()
+        self._topics = [t for t in (self.declare_parameter("topics", Parameter.Type.STRING_ARRAY).value or [])
+                        if t]
+        regex = dp("regex", "")
+        exclude = dp("exclude_regex", "")
+        self._regex = re.compile(regex) if regex else None
+        self._exclude = re.compile(exclude) if exclude else None
+        self._hidden = bool(dp("include_hidden_topics", False))
+        compression = dp("compression", "zstd")
+        chunk_size = int(dp("chunk_size", DEFAULT_CHUNK_SIZE))
+        flush_period = float(dp("flush_period_s", 1.0))
+        discovery_period = float(dp("discovery_period_s", 0.25))
+        self._depth = int(dp("queue_depth", 1000))
+
+        self.writer = BagWriter(output, compression=compression, chunk_size=chunk_size,
+                                custom_data={"recorder": "biped_controller recorder_node"})
+        self.bag_dir = self.writer.bag_dir
+        self._subs: Dict[str, object] = {}
+        self._skipped: Dict[str, str] = {}
+        self._closed = False
+        self._flush_period = flush_period
+        self._last_flush = time.monotonic()
+        # one timer for discovery and flushing: every entity in the wait set costs per wake-up
+        period = min(discovery_period, flush_period) if flush_period > 0 else discovery_period
+        self._discovery_period = discovery_period
+        self._last_discovery = 0.0
+        self._housekeeping = self.create_timer(period, self._tick)
+        self.context.on_shutdown(self.close)
+        self.get_logger().info(f"recording to {self.bag_dir} ({compression})")
+        self.discover()
+
+    # ------------------------------------------------------------------ discovery
+    def selected(self, topic: str) -> bool:
+        if self._exclude is not None and self._exclude.fullmatch(topic):
+            return False
+        if self._topics or self._regex is not None:
+            return topic in self._topics or (self._regex is not None and bool(self._regex.fullmatch(topic)))
+        return self._hidden or not _hidden(topic)
+
+    def _tick(self) -> None:
+        now = time.monotonic()
+        if now - self._last_discovery >= self._discovery_period * 0.99:
+            self._last_discovery = now
+            self.discover()
+        if self._flush_period > 0 and now - self._last_flush >= self._flush_period * 0.99:
+            self._last_flush = now
+            self.writer.flush()
+
+    def discover(self) -> None:
+        """Subscribe to every selected topic that has publishers and is not recorded yet."""
+        if self._closed:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._skipped or not self.selected(topic):
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            type_name = infos[0].topic_type or types[0]
+            cls = message_class(type_name)
+            if cls is None:
+                self._skipped[topic] = type_name
+                self.get_logger().warning(f"not recording {topic}: type {type_name} does not import")
+                continue
+            offered = [i.qos_profile for i in infos if i.topic_type == type_name]
+            cid = self.writer.add_topic(topic, type_name, [offered_profile(q) for q in offered])
+            self._subs[topic] = self.create_subscription(
+                cls, topic, self._callback(cid), request_qos(offered, self._depth), raw=True)
+            self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def _callback(self, cid: int):
+        write = self.writer.write
+        now = time.time_ns
+
+        def on_message(data, info):   # two arguments: rclpy passes the MessageInfo dict
+            write(cid, info["received_timestamp"] or now(), data, info["source_timestamp"],
+                  info["publication_sequence_number"] or 0)
+        return on_message
+
+    # ------------------------------------------------------------------ state
+    def message_counts(self) -> Dict[str, int]:
+        return self.writer.message_counts()
+
+    @property
+    def recorded_topics(self):
+        return sorted(self._subs)
+
+    def close(self) -> Optional[dict]:
+        """Finish the bag (idempotent). Returns its metadata."""
+        if self._closed:
+            return None
+        self._closed = True
+        info = self.writer.close()
+        sys.stderr.write(f"recorder: {info['message_count']} messages on "
+                         f"{len(info['topics_with_message_count'])} topics in {self.bag_dir}\n")
+        return info
+
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()
+
+
+def main(args=None) -> None:
+    """Executable: record until SIGINT/SIGTERM, then finish the bag."""
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    try:
+        node = RecorderNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
