@@ -17,6 +17,8 @@ NODE_EXECUTABLES = [
     "planner_node = biped_planner.nodes.planner_node:main",
     "controller_node = biped_controller.nodes.controller_node:main",
     "plant_node = biped_controller.nodes.plant_node:main",
+    "recorder_node = biped_controller.nodes.recorder_node:main",
+    "replay_node = biped_controller.nodes.replay_node:main",
 ]
 
 CONSOLE_SCRIPTS = ["biped = biped_controller.cli:main"] + NODE_EXECUTABLES

@@ -15,7 +15,7 @@ def bench_loop(steps: int = 10, out=print) -> dict:
     plan = plan_gait()
     run_loop(plan, 1)                                   # compile / warm the cores first
     bare = run_loop(plan, steps)
-    ros = run_demo(DemoConfig(steps=steps, eigenvalue=False), progress=lambda line: None)
+    ros = run_demo(DemoConfig(steps=steps, eigenvalue=False, bag_dir=None), progress=lambda line: None)
     lat = ros["controller_latency_s"]
     result = {"steps": steps, "control_rate_hz": 1000.0,
               "ros_real_time_factor": ros["real_time_factor"],

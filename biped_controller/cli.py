@@ -139,6 +139,12 @@ def _cmd_bench(args) -> int:
             raise UsageError(f"repeats: must be >= 1, got {args.repeats}")
         bench_planner(repeats=args.repeats, out=lambda line: sys.stdout.write(line + "\n"))
         return 0
+    if args.what == "recorder":
+        from .bags.bench import bench_recorder
+
+        res = bench_recorder(rates=args.rates, duration_s=args.duration,
+                             print_fn=lambda line: sys.stdout.write(line + "\n"))
+        return 0 if res["sustained"] else 1
     if args.what == "loop":
         from .bench import bench_loop
 
@@ -174,13 +180,15 @@ def _cmd_demo(args) -> int:
     cfg = DemoConfig(steps=args.steps, stride_m=args.stride, period_s=args.period, mass_factors=factors,
                      push_ns=args.push or 0.0, push_time_s=args.push_time, mode=args.mode,
                      replan_stride_m=args.replan_stride, replan_at_step=args.replan_at_step,
-                     eigenvalue=not args.no_eigenvalue)
+                     eigenvalue=not args.no_eigenvalue, bag_dir=None if args.no_bag else (args.bag or ""))
     sys.stdout.write(f"biped demo: {args.steps} steps, S = {args.stride} m, t_f = {args.period} s, "
                      f"link mass factors {[round(f, 3) for f in factors]}"
                      + (f", push {args.push} N s" if args.push else "") + "\n")
     result = run_demo(cfg, progress=lambda line: sys.stdout.write(line + "\n"))
     for line in summary_lines(result):
         sys.stdout.write(line + "\n")
+    if result.get("bag"):
+        sys.stdout.write(f"bag: {result['bag']}\n")
     if args.json:
         write_json(result, args.json)
         sys.stdout.write(f"wrote {args.json}\n")
@@ -200,6 +208,18 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+def _cmd_bag(args) -> int:
+    from .bags.recover import main as recover_main
+
+    return recover_main(list(args.args))
+
+
+def _cmd_replay(args) -> int:
+    from .nodes.replay_node import cli
+
+    return cli(list(args.args))
+
+
 # ----------------------------------------------------------------------------- nodes
 #: ``biped node NAME`` -> module with a ``main(args)`` taking ROS arguments.
 NODES = {
@@ -207,6 +227,8 @@ NODES = {
     "planner": "biped_planner.nodes.planner_node",
     "controller": "biped_controller.nodes.controller_node",
     "plant": "biped_controller.nodes.plant_node",
+    "recorder": "biped_controller.nodes.recorder_node",
+    "replay": "biped_controller.nodes.replay_node",
 }
 
 
@@ -241,7 +263,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_figures)
 
     p = sub.add_parser("bench", help="benchmarks that print measured figures")
-    p.add_argument("what", choices=["planner", "loop"])
+    p.add_argument("what", choices=["planner", "loop", "recorder"])
+    p.add_argument("--rates", type=float, nargs="+", default=[1000.0, 2000.0, 4000.0],
+                   help="recorder: message rates (1/s)")
+    p.add_argument("--duration", type=float, default=3.0, help="recorder: seconds per rate")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--steps", type=int, default=10, help="loop: steps to walk")
     p.set_defaults(func=_cmd_bench)
@@ -259,12 +284,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--replan-stride", type=float, metavar="M", help="request this stride mid-walk")
     p.add_argument("--replan-at-step", type=int, default=5)
     p.add_argument("--no-eigenvalue", action="store_true", help="skip the step-to-step map estimate")
+    p.add_argument("--bag", metavar="DIR", help="record to this bag folder (default runs/<timestamp>/)")
+    p.add_argument("--no-bag", action="store_true", help="do not record")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("analyze", help="figures and a report of a recorded run")
     p.add_argument("bag", help="rosbag2 folder or .mcap file")
     p.add_argument("--out", required=True, metavar="DIR")
     p.set_defaults(func=_cmd_analyze)
+
+    p = sub.add_parser("bag", help="bag tools: recover a killed recorder's bag")
+    p.add_argument("what", choices=["recover"])
+    p.add_argument("args", nargs=argparse.REMAINDER, help="BAG [--out DIR] [--compression zstd|lz4|none]")
+    p.set_defaults(func=_cmd_bag)
+
+    p = sub.add_parser("replay", help="play a rosbag2 MCAP bag into the graph (as ros2 bag play)")
+    p.add_argument("args", nargs=argparse.REMAINDER,
+                   help="BAG [--rate X] [--loop] [--start-offset S] [--topics T ...] [--clock]")
+    p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser("node", help="run a ROS 2 node (also: ros2 run biped_locomotion <name>_node)")
     p.add_argument("name", choices=sorted(NODES))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import collections
 import json
 import os
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +34,8 @@ class DemoConfig:
     replan_at_step: int = 5                   # ... when this step starts
     eigenvalue: bool = True
     wall_timeout_s: float = 600.0
+    bag_dir: str | None = ""                  # "": runs/<timestamp>/; None: no bag
+    analyze: bool = True                      # write the analysis next to the bag
     extra_plant_params: dict = field(default_factory=dict)
 
 
@@ -52,7 +55,15 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     context = rclpy.Context()
     rclpy.init(context=context, args=[])
     sim = [Parameter("use_sim_time", value=True)]
+    recorder = None
+    bag_dir = None
     try:
+        if cfg.bag_dir is not None:
+            from .bags.writer import default_bag_name
+            from .nodes.recorder_node import RecorderNode
+
+            bag_dir = cfg.bag_dir or str(Path("runs") / default_bag_name())
+            recorder = RecorderNode(context=context, parameter_overrides=[Parameter("output", value=bag_dir)])
         planner = PlannerNode(context=context, parameter_overrides=sim + [
             Parameter("stride_m", value=float(cfg.stride_m)), Parameter("period_s", value=float(cfg.period_s))])
         # the controller needs no /clock: it stamps with the state it answers, its timers are wall
@@ -65,8 +76,26 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         plant_params += [Parameter(k, value=v) for k, v in cfg.extra_plant_params.items()]
         plant = PlantNode(context=context, parameter_overrides=plant_params)
         executor = EventsExecutor(context=context)
-        for n in (planner, controller, plant):
+        nodes = [planner, controller, plant]
+        for n in nodes:
             executor.add_node(n)
+        rec_thread, rec_stop = None, threading.Event()
+        if recorder is not None:
+            # the EventsExecutor does not take raw subscriptions: the recorder spins its own
+            # (single-threaded) executor in a thread of this process
+            from rclpy.executors import SingleThreadedExecutor
+
+            rec_executor = SingleThreadedExecutor(context=context)
+            rec_executor.add_node(recorder)
+            recorder.discover()          # subscribe to every publisher now, before the walk starts
+
+            def spin_recorder():
+                while not rec_stop.is_set() and rclpy.ok(context=context):
+                    rec_executor.spin_once(timeout_sec=0.05)
+
+            rec_thread = threading.Thread(target=spin_recorder, name="recorder", daemon=True)
+            rec_thread.start()
+            progress(f"recording to {recorder.bag_dir}")
         demo_sent = collections.Counter()
         request_pub = counted_publisher(controller, demo_sent, GaitRequest, "/biped/gait_request", RELIABLE)
         wall0 = time.perf_counter()
@@ -120,11 +149,28 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
                        "push_time_s": push_time if cfg.push_ns else None, "mode": cfg.mode},
         }
         plan = controller.controller.plan if controller.controller else None
-        for n in (planner, controller, plant):
+        if recorder is not None:
+            time.sleep(0.3)                                  # let the recorder take the last ones
+            rec_stop.set()
+            rec_thread.join(timeout=5.0)
+            recorder.close()
+            result["bag"] = str(recorder.bag_dir)
+            result["messages_recorded"] = dict(recorder.message_counts())
+        for n in nodes:
             executor.remove_node(n)
             n.destroy_node()
+        if recorder is not None:
+            rec_executor.remove_node(recorder)
+            recorder.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+    if recorder is not None and cfg.analyze:
+        from .analysis import analyze_bag
+
+        out = Path(str(result["bag"]).rstrip("/") + "_analysis")
+        report = analyze_bag(result["bag"], out)
+        result["analysis"] = {"dir": str(out), "steps": report["steps"], "figures": report["figures"]}
+        progress(f"analysis of the bag: {out}/report.md")
     if cfg.eigenvalue and plan is not None:
         from .closed_loop import step_map_eigenvalue
 

@@ -28,7 +28,7 @@ def domain(monkeypatch):
 
 
 def test_demo_walks_20_steps_over_topics(domain, tmp_path):
-    r = run_demo(DemoConfig(steps=20), progress=lambda line: None)
+    r = run_demo(DemoConfig(steps=20, bag_dir=None), progress=lambda line: None)
     assert r["steps_walked"] == 20 and not r["fell"], r["fall_reason"]
     assert r["step_map_eigenvalue"] < 1.0
     for key in ("rms_tracking_error_rad", "sim_time_s", "wall_time_s", "real_time_factor", "plans_used"):
@@ -40,7 +40,7 @@ def test_demo_walks_20_steps_over_topics(domain, tmp_path):
 
 
 def test_replanning_request_on_the_topic_is_taken_at_a_step_boundary(domain):
-    r = run_demo(DemoConfig(steps=17, replan_stride_m=0.24, replan_at_step=5, eigenvalue=False),
+    r = run_demo(DemoConfig(steps=17, replan_stride_m=0.24, replan_at_step=5, eigenvalue=False, bag_dir=None),
                  progress=lambda line: None)
     assert r["steps_walked"] == 17 and not r["fell"], r["fall_reason"]
     assert r["plans_used"] == 2
@@ -105,7 +105,7 @@ def test_planner_node_answers_bad_requests_and_keeps_the_plan(domain):
 
 def test_separate_processes_reproduce_the_one_process_run(domain, tmp_path):
     steps = 5
-    embedded = run_demo(DemoConfig(steps=steps, eigenvalue=False), progress=lambda line: None)
+    embedded = run_demo(DemoConfig(steps=steps, eigenvalue=False, bag_dir=None), progress=lambda line: None)
     exe = VENV / "lib" / "biped_locomotion"
     plant_json, ctl_json = tmp_path / "plant.json", tmp_path / "controller.json"
     common = dict(env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -141,13 +141,13 @@ def test_separate_processes_reproduce_the_one_process_run(domain, tmp_path):
     tuple(float(x) for x in np.random.default_rng(k).uniform(0.9, 1.1, 5)) for k in range(5)],
     ids=["x1.1", "x0.9"] + [f"seed{k}" for k in range(5)])
 def test_demo_with_model_mismatch_walks_20_steps(domain, factors):
-    r = run_demo(DemoConfig(steps=20, mass_factors=factors, eigenvalue=False), progress=lambda line: None)
+    r = run_demo(DemoConfig(steps=20, mass_factors=factors, eigenvalue=False, bag_dir=None), progress=lambda line: None)
     assert r["steps_walked"] == 20 and not r["fell"], (factors, r["fall_reason"])
 
 
 @pytest.mark.parametrize("impulse_ns", [0.3, -0.3])
 def test_demo_push_at_mid_step_then_ten_more_steps(domain, impulse_ns):
-    r = run_demo(DemoConfig(steps=16, push_ns=impulse_ns, eigenvalue=False), progress=lambda line: None)
+    r = run_demo(DemoConfig(steps=16, push_ns=impulse_ns, eigenvalue=False, bag_dir=None), progress=lambda line: None)
     push_time = 4.5 * 0.6
     assert r["config"]["push_time_s"] == pytest.approx(push_time)
     assert r["steps_walked"] == 16 and not r["fell"], r["fall_reason"]

@@ -195,6 +195,9 @@ def main(args=None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (FileExistsError, ValueError, re.error) as exc:    # bad parameters: one line, exit 2
+        sys.stderr.write(f"recorder: error: {exc}\n")
+        raise SystemExit(2)
     finally:
         if node is not None:
             node.close()

@@ -71,7 +71,8 @@ class ReplayNode(Node):
                 raise ValueError(f"topic {topic}: message type {spec.type} does not import")
             self.publishers_by_topic[topic] = self.create_publisher(
                 cls, topic, publisher_qos(spec.offered_qos_profiles, depth))
-        self._clock_pub = self.create_publisher(Clock, "/clock", 100) if self.player.clock else None
+        self._clock_pub = (self.create_publisher(Clock, "/clock", QoSProfile(depth=max(1, depth)))
+                           if self.player.clock else None)
         self.done = threading.Event()
         self.error: Optional[BaseException] = None
         self.started_at: Optional[float] = None
@@ -177,6 +178,37 @@ def replay(bag, rate: float = 1.0, loop: bool = False, start_offset_s: float = 0
             rclpy.shutdown(context=ctx)
 
 
+def cli(argv=None) -> int:
+    """``biped replay BAG [--rate X] [--loop] [--start-offset S] [--topics T ...] [--clock]
+    [--delay S] [--wait-for-subscribers N]``: play a bag into the graph ($ROS_DOMAIN_ID)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="biped replay", description="play a rosbag2 MCAP bag into the graph")
+    ap.add_argument("bag", help="bag folder or .mcap file")
+    ap.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
+    ap.add_argument("--loop", action="store_true")
+    ap.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="skip the first S seconds")
+    ap.add_argument("--topics", nargs="+", default=None, help="play only these topics")
+    ap.add_argument("--clock", action="store_true", help="publish /clock from the bag's log times")
+    ap.add_argument("--delay", type=float, default=0.0, metavar="S", help="wait before playing")
+    ap.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                    help="wait (10 s at most) until every topic has N subscribers")
+    a = ap.parse_args(argv)
+    try:
+        res = replay(a.bag, rate=a.rate, loop=a.loop, start_offset_s=a.start_offset, topics=a.topics,
+                     clock=a.clock, delay_s=a.delay, wait_for_subscribers=a.wait_for_subscribers)
+    except (ValueError, OSError) as exc:
+        sys.stderr.write(f"biped replay: error: {exc}\n")
+        return 2
+    if res["error"]:
+        sys.stderr.write(f"biped replay: error: {res['error']}\n")
+        return 1
+    sys.stdout.write(f"replayed {sum(res['published'].values())} messages from {res['bag']}\n")
+    for topic, n in sorted(res["published"].items()):
+        sys.stdout.write(f"  {topic}: {n}\n")
+    return 0
+
+
 def main(args=None) -> None:
     """Executable: play the bag, exit at its end (SIGINT/SIGTERM stops early)."""
     rclpy.init(args=args if args is not None else sys.argv)
@@ -193,7 +225,7 @@ def main(args=None) -> None:
             sys.stderr.write(f"replay: published {sum(node.player.published.values())} messages\n")
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:
+    except (ValueError, OSError) as exc:                  # bad parameters: one line, exit 2
         sys.stderr.write(f"replay: error: {exc}\n")
         raise SystemExit(2)
     finally:

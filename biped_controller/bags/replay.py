@@ -1,0 +1,176 @@
+"""Replay core: read a bag's messages in log-time order and hand them out on the recorded timing
+(as ``ros2 bag play`` does). No rclpy here: the replay node supplies the publish functions.
+
+:class:`Player` drives ``publish(topic, data)`` (raw CDR bytes) and, when asked,
+``publish_clock(t_ns)`` (the bag's log time of the message about to be published); the timing is
+``wall(t) = wall_start + (t - t_start) / rate`` with ``t_start = first log time + start_offset``.
+:func:`replay_qos` gives a topic's playback QoS from its ``offered_qos_profiles``.
+:func:`replay` (the node, in :mod:`biped_controller.nodes.replay_node`) is re-exported here.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+from typing import Callable, Dict, Iterable, Iterator, List, NamedTuple, Optional, Sequence, Tuple
+
+import yaml
+from mcap.reader import make_reader
+
+from .writer import parse_qos_yaml
+
+
+class TopicSpec(NamedTuple):
+    name: str
+    type: str
+    offered_qos_profiles: List[Dict]
+    message_count: int
+
+
+class PlaybackQos(NamedTuple):
+    reliable: bool
+    transient_local: bool
+    depth: int
+
+
+def bag_file(bag) -> Path:
+    """The MCAP file of a bag folder (from metadata.yaml, else the first ``*.mcap``) or file."""
+    bag = Path(bag)
+    if bag.is_file():
+        return bag
+    meta = bag / "metadata.yaml"
+    if meta.is_file():
+        info = (yaml.safe_load(meta.read_text()) or {}).get("rosbag2_bagfile_information", {})
+        for rel in info.get("relative_file_paths", []):
+            path = bag / Path(rel).name
+            if path.is_file():
+                return path
+    files = sorted(bag.glob("*.mcap"))
+    if not files:
+        raise FileNotFoundError(f"no .mcap file in {bag}")
+    return files[0]
+
+
+def read_topics(bag) -> Dict[str, TopicSpec]:
+    """Topics of a finished bag (from the MCAP summary). Raises ValueError for an unfinished
+    file (no summary): run ``biped bag recover`` on it first."""
+    path = bag_file(bag)
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    if summary is None:
+        raise ValueError(f"{path} has no summary (recorder killed?): recover it first")
+    counts = summary.statistics.channel_message_counts if summary.statistics else {}
+    out: Dict[str, TopicSpec] = {}
+    for cid, ch in summary.channels.items():
+        schema = summary.schemas.get(ch.schema_id)
+        out[ch.topic] = TopicSpec(ch.topic, schema.name if schema else "",
+                                  parse_qos_yaml(ch.metadata.get("offered_qos_profiles", "")),
+                                  int(counts.get(cid, 0)))
+    return out
+
+
+def replay_qos(profiles: Sequence[Dict], default_depth: int = 1000) -> PlaybackQos:
+    """Playback QoS from the recorded offers (rosbag2's adapt_offer_to_recorded_offers):
+    the offers' reliability and durability if they all agree, else reliable + volatile.
+    Depth: the recorded one for transient_local (late joiners get what the original offered,
+    at least 1), ``default_depth`` for volatile topics (a deep queue loses nothing in bursts)."""
+    if not profiles:
+        return PlaybackQos(True, False, default_depth)
+    rel = {p.get("reliability") for p in profiles}
+    dur = {p.get("durability") for p in profiles}
+    if len(rel) == 1 and len(dur) == 1:
+        reliable = rel.pop() != "best_effort"
+        latched = dur.pop() == "transient_local"
+    else:
+        reliable, latched = True, False
+    if latched:
+        depth = max([int(p.get("depth", 0)) for p in profiles] + [1])
+        return PlaybackQos(reliable, True, depth)
+    return PlaybackQos(reliable, False, default_depth)
+
+
+def iter_messages(bag, topics: Optional[Iterable[str]] = None,
+                  start_time: Optional[int] = None) -> Iterator[Tuple[str, int, bytes]]:
+    """(topic, log_time_ns, data) in log-time order (ties: file order)."""
+    path = bag_file(bag)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for _schema, channel, message in reader.iter_messages(
+                topics=list(topics) if topics is not None else None, starting_at=start_time,
+                log_time_order=True):
+            yield channel.topic, message.log_time, message.data
+
+
+class Player:
+    """Plays a bag's messages on their recorded timing. ``run`` blocks until done or stopped."""
+
+    def __init__(self, bag, rate: float = 1.0, loop: bool = False, start_offset_s: float = 0.0,
+                 topics: Optional[Iterable[str]] = None, clock: bool = False):
+        if rate <= 0:
+            raise ValueError(f"rate: must be > 0, got {rate}")
+        if start_offset_s < 0:
+            raise ValueError(f"start_offset_s: must be >= 0, got {start_offset_s}")
+        self.path = bag_file(bag)
+        self.topics = read_topics(self.path)
+        wanted = list(self.topics) if not topics else [t for t in topics if t in self.topics]
+        if topics:
+            missing = [t for t in topics if t not in self.topics]
+            if missing:
+                raise ValueError(f"topics: not in the bag: {', '.join(missing)}")
+        # with clock=True the bag's own /clock would fight the played one
+        self.play_topics = [t for t in wanted if not (clock and t == "/clock")]
+        self.rate = float(rate)
+        self.loop = bool(loop)
+        self.start_offset_ns = int(round(start_offset_s * 1e9))
+        self.clock = bool(clock)
+        self.stop_event = threading.Event()
+        self.published: Dict[str, int] = {t: 0 for t in self.play_topics}
+        self.loops_done = 0
+        with open(self.path, "rb") as f:
+            stats = make_reader(f).get_summary().statistics
+        self.bag_start_ns = int(stats.message_start_time) if stats and stats.message_count else 0
+        self.bag_end_ns = int(stats.message_end_time) if stats and stats.message_count else 0
+
+    def stop(self) -> None:
+        self.stop_event.set()
+
+    def _wait_until(self, target: float, now: Callable[[], float]) -> bool:
+        """Sleep until monotonic ``target``; False if stopped meanwhile."""
+        while True:
+            dt = target - now()
+            if dt <= 0:
+                return not self.stop_event.is_set()
+            if self.stop_event.wait(min(dt, 0.1)):
+                return False
+
+    def run(self, publish: Callable[[str, bytes], None],
+            publish_clock: Optional[Callable[[int], None]] = None,
+            now: Callable[[], float] = time.monotonic) -> Dict[str, int]:
+        """Publish every message; returns the count per topic (over all loops)."""
+        t_start = self.bag_start_ns + self.start_offset_ns
+        while not self.stop_event.is_set():
+            wall0 = now()
+            last_clock = None
+            n = 0
+            for topic, t, data in iter_messages(self.path, self.play_topics, start_time=t_start):
+                if not self._wait_until(wall0 + (t - t_start) / 1e9 / self.rate, now):
+                    return dict(self.published)
+                if self.clock and publish_clock is not None and t != last_clock:
+                    publish_clock(t)
+                    last_clock = t
+                publish(topic, data)
+                self.published[topic] += 1
+                n += 1
+            self.loops_done += 1
+            if not self.loop or n == 0:
+                break
+        return dict(self.published)
+
+
+def replay(bag, rate: float = 1.0, loop: bool = False, start_offset_s: float = 0.0,
+           topics: Optional[Sequence[str]] = None, clock: bool = False, **kwargs):
+    """Replay a bag as a node (see :func:`biped_controller.nodes.replay_node.replay`)."""
+    from ..nodes.replay_node import replay as _replay
+
+    return _replay(bag, rate=rate, loop=loop, start_offset_s=start_offset_s, topics=topics,
+                   clock=clock, **kwargs)

@@ -1,0 +1,515 @@
+"""Bags: recording a live graph into rosbag2 MCAP, reading it back with independent readers
+(rosbags, the mcap library with CRCs), recovering a truncated or SIGKILLed file, replaying into
+a fresh graph, SIGINT of a recorder process, and the recorder benchmark."""
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+import yaml
+
+_DOMAIN = [165 + (os.getpid() % 50)]
+ROS_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
+           "AMENT_PREFIX_PATH": sys.prefix}
+
+JS_HZ, JS_S = 1000, 1.0           # sensor_msgs/JointState at ~1 kHz for a second
+IMU_EVERY, CONTACT_EVERY = 10, 20  # Imu at 100 Hz (reliable), ContactState at 50 Hz (best effort)
+TOPICS = {"/joint_states": "sensor_msgs/msg/JointState", "/biped/imu": "sensor_msgs/msg/Imu",
+          "/biped/contact": "biped_msgs/msg/ContactState", "/biped/gait_plan": "biped_msgs/msg/GaitPlan",
+          "/robot_description": "std_msgs/msg/String"}
+
+
+def _next_domain() -> int:
+    _DOMAIN[0] += 1
+    return _DOMAIN[0]
+
+
+@pytest.fixture
+def ros_env(monkeypatch):
+    domain = _next_domain()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    for k, v in ROS_ENV.items():
+        monkeypatch.setenv(k, v)
+    return domain
+
+
+def _spin_until(ex, cond, timeout):
+    t0 = time.monotonic()
+    while not cond() and time.monotonic() - t0 < timeout:
+        ex.spin_once(timeout_sec=0.02)
+    return cond()
+
+
+def _gait_plan(k: int):
+    from biped_msgs.msg import GaitPlan
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    plan = GaitPlan(request_id=f"plan-{k}", success=True, message="ok", stride_m=0.2 + 0.01 * k,
+                    period_s=0.6, alpha=[0.1 * k, 0.2, 0.3], beta=[0.5, 0.01], torso_scheme="chebyshev")
+    plan.trajectory.joint_names = ["stance_ankle", "stance_knee", "stance_hip", "swing_hip", "swing_knee"]
+    for i in range(40):
+        plan.trajectory.points.append(JointTrajectoryPoint(
+            positions=[0.01 * i + k] * 5, velocities=[0.1] * 5, accelerations=[0.0] * 5, effort=[1.0] * 5,
+            time_from_start=Duration(sec=0, nanosec=15_000_000 * i)))
+    return plan
+
+
+def _read_mcap(path):
+    """(topic, log_time, publish_time, data) in file order, with the mcap reader, CRCs on."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return [(ch.topic, m.log_time, m.publish_time, m.data)
+                for _s, ch, m in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False)]
+
+
+@pytest.fixture(scope="module")
+def live_bag(tmp_path_factory):
+    """Record a small live graph in-process; returns the bag and what was published."""
+    import rclpy
+    from biped_msgs.msg import ContactState
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Imu, JointState
+    from std_msgs.msg import String
+
+    from biped_controller.nodes.recorder_node import RecorderNode
+    from biped_planner.model.urdf import biped_urdf
+    from biped_planner.nodes.runtime import LATCHED, RELIABLE
+
+    bag = tmp_path_factory.mktemp("live") / "live_bag"
+    domain = _next_domain()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("ROS_DOMAIN_ID", str(domain))
+        for k, v in ROS_ENV.items():
+            mp.setenv(k, v)
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, args=[], domain_id=domain)
+        published = defaultdict(list)
+        try:
+            graph = rclpy.create_node("graph", context=ctx)
+            desc = graph.create_publisher(String, "/robot_description", LATCHED)
+            plan_pub = graph.create_publisher(type(_gait_plan(0)), "/biped/gait_plan", LATCHED)
+            js_pub = graph.create_publisher(JointState, "/joint_states", RELIABLE)
+            imu_pub = graph.create_publisher(Imu, "/biped/imu", RELIABLE)
+            contact_pub = graph.create_publisher(
+                ContactState, "/biped/contact", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+            # latched, published BEFORE the recorder exists
+            urdf = biped_urdf()
+            desc.publish(String(data=urdf))
+            published["/robot_description"].append(urdf)
+            plan_pub.publish(_gait_plan(0))
+            published["/biped/gait_plan"].append("plan-0")
+
+            recorder = RecorderNode(context=ctx, parameter_overrides=[
+                Parameter("output", value=str(bag)), Parameter("chunk_size", value=32 * 1024),
+                Parameter("flush_period_s", value=0.5), Parameter("discovery_period_s", value=0.1)])
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(recorder)
+            ready = lambda: (set(TOPICS) <= set(recorder.recorded_topics)
+                             and all(p.get_subscription_count() >= 1 for p in (js_pub, imu_pub, contact_pub))
+                             and recorder.message_counts().get("/robot_description") == 1
+                             and recorder.message_counts().get("/biped/gait_plan") == 1)
+            assert _spin_until(ex, ready, 30.0), recorder.message_counts()
+            time.sleep(0.2)
+
+            def publish_all():
+                n = int(JS_HZ * JS_S)
+                t0 = time.perf_counter()
+                for i in range(n):
+                    while time.perf_counter() < t0 + i / JS_HZ:
+                        time.sleep(0.0002)
+                    js = JointState(name=["left_hip", "left_knee", "right_hip", "right_knee"],
+                                    position=[float(i), 0.1, 0.2, 0.3], velocity=[0.0] * 4, effort=[0.5] * 4)
+                    js.header.stamp.sec, js.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
+                    js.header.frame_id = "base"
+                    js_pub.publish(js)
+                    published["/joint_states"].append(float(i))
+                    if i % IMU_EVERY == 0:
+                        imu = Imu()
+                        imu.header.frame_id = "torso"
+                        imu.linear_acceleration.z = 9.81 + i
+                        imu_pub.publish(imu)
+                        published["/biped/imu"].append(9.81 + i)
+                    if i % CONTACT_EVERY == 0:
+                        contact_pub.publish(ContactState(step_index=i, stance_leg="left"))
+                        published["/biped/contact"].append(i)
+                    if i in (300, 600):
+                        k = len(published["/biped/gait_plan"])
+                        plan_pub.publish(_gait_plan(k))
+                        published["/biped/gait_plan"].append(f"plan-{k}")
+
+            th = threading.Thread(target=publish_all)
+            th.start()
+            done = lambda: (not th.is_alive() and all(
+                recorder.message_counts().get(t, 0) >= len(published[t]) for t in TOPICS))
+            _spin_until(ex, done, 30.0)
+            th.join()
+            _spin_until(ex, lambda: False, 0.3)           # nothing more may arrive
+            counts = recorder.message_counts()
+            ex.remove_node(recorder)
+            recorder.destroy_node()
+            graph.destroy_node()
+        finally:
+            rclpy.shutdown(context=ctx)
+    return {"bag": bag, "mcap": bag / "live_bag_0.mcap", "published": dict(published),
+            "recorder_counts": counts}
+
+
+# ----------------------------------------------------------------------------- readers
+def test_rosbags_reads_the_folder_and_the_file_with_zero_loss(live_bag):
+    from rosbags.highlevel import AnyReader
+
+    published = live_bag["published"]
+    assert live_bag["recorder_counts"]["/joint_states"] == len(published["/joint_states"]) == 1000
+    for source in ([live_bag["bag"]], [live_bag["mcap"]]):
+        with AnyReader(source) as reader:
+            types = {c.topic: c.msgtype for c in reader.connections}
+            for topic, msgtype in TOPICS.items():
+                assert types[topic] == msgtype
+            got = defaultdict(list)
+            for conn, _t, raw in reader.messages():
+                got[conn.topic].append(reader.deserialize(raw, conn.msgtype))  # every message
+        for topic in TOPICS:
+            assert len(got[topic]) == len(published[topic]), topic        # zero loss
+        assert [m.position[0] for m in got["/joint_states"]] == published["/joint_states"]
+        assert [m.linear_acceleration.z for m in got["/biped/imu"]] == published["/biped/imu"]
+        assert [m.step_index for m in got["/biped/contact"]] == published["/biped/contact"]
+        assert got["/robot_description"][0].data == published["/robot_description"][0]
+        plans = got["/biped/gait_plan"]
+        assert [p.request_id for p in plans] == published["/biped/gait_plan"]
+        assert len(plans[2].trajectory.points) == 40
+        assert plans[2].trajectory.points[39].time_from_start.nanosec == 15_000_000 * 39
+        assert list(plans[2].trajectory.points[1].positions) == pytest.approx([2.01] * 5)
+
+    meta = yaml.safe_load((live_bag["bag"] / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    assert meta["relative_file_paths"] == ["live_bag_0.mcap"]
+    by_topic = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    assert by_topic["/joint_states"]["message_count"] == 1000
+    assert by_topic["/robot_description"]["topic_metadata"]["offered_qos_profiles"][0]["durability"] == "transient_local"
+    assert by_topic["/biped/contact"]["topic_metadata"]["offered_qos_profiles"][0]["reliability"] == "best_effort"
+    assert by_topic["/joint_states"]["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
+
+
+def test_mcap_reader_validates_crcs_and_the_summary_agrees(live_bag):
+    import json
+
+    from mcap.reader import make_reader
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    path = live_bag["mcap"]
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        messages, stamps = [], []
+        for _s, ch, m in reader.iter_messages(log_time_order=False):
+            messages.append((ch.id, m.log_time))
+            stamps.append((m.publish_time, m.log_time))
+        rosbag2_meta = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
+    stats = summary.statistics
+    per_channel = defaultdict(int)
+    for cid, _t in messages:
+        per_channel[cid] += 1
+    assert stats.message_count == len(messages) == sum(live_bag["recorder_counts"].values())
+    # publish time = the sender's time, log time = receive time (one host, one clock)
+    assert all(0 < pub <= log for pub, log in stamps)
+    assert dict(stats.channel_message_counts) == dict(per_channel)
+    assert stats.message_start_time == min(t for _c, t in messages)
+    assert stats.message_end_time == max(t for _c, t in messages)
+    assert stats.chunk_count == len(summary.chunk_indexes) >= 3
+    # chunk indexes agree with the chunks actually in the file (stream read, CRCs on)
+    chunks = []
+    with open(path, "rb") as f:
+        for rec in StreamReader(f, emit_chunks=True, validate_crcs=True).records:
+            if isinstance(rec, Chunk):
+                inner = [r for r in breakup_chunk(rec, validate_crc=True) if type(r).__name__ == "Message"]
+                chunks.append((rec, inner))
+    assert len(chunks) == len(summary.chunk_indexes)
+    for ci, (chunk, inner) in zip(sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset), chunks):
+        assert ci.compression == chunk.compression == "zstd"
+        assert ci.uncompressed_size == chunk.uncompressed_size
+        assert ci.message_start_time == min(m.log_time for m in inner)
+        assert ci.message_end_time == max(m.log_time for m in inner)
+        assert set(ci.message_index_offsets) == {m.channel_id for m in inner}
+    assert sum(len(inner) for _c, inner in chunks) == len(messages)
+    # schemas: full definitions with dependencies; channels: cdr + rosbag2's metadata
+    sep = "=" * 80
+    by_topic = {ch.topic: ch for ch in summary.channels.values()}
+    for topic, msgtype in TOPICS.items():
+        ch = by_topic[topic]
+        schema = summary.schemas[ch.schema_id]
+        assert ch.message_encoding == "cdr" and schema.encoding == "ros2msg" and schema.name == msgtype
+        pkg, _, name = msgtype.split("/")
+        desc = json.loads((Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.json").read_text())
+        assert ch.metadata["topic_type_hash"] == desc["type_hashes"][0]["hash_string"]
+        assert yaml.safe_load(ch.metadata["offered_qos_profiles"])[0]["reliability"] in ("reliable", "best_effort")
+    js = summary.schemas[by_topic["/joint_states"].schema_id].data.decode()
+    assert f"{sep}\nMSG: std_msgs/msg/Header\n" in js and f"{sep}\nMSG: builtin_interfaces/msg/Time\n" in js
+    plan = summary.schemas[by_topic["/biped/gait_plan"].schema_id].data.decode()
+    for dep in ("std_msgs/msg/Header", "trajectory_msgs/msg/JointTrajectory",
+                "trajectory_msgs/msg/JointTrajectoryPoint", "builtin_interfaces/msg/Duration"):
+        assert plan.count(f"{sep}\nMSG: {dep}\n") == 1, dep
+    qos = yaml.safe_load(by_topic["/biped/gait_plan"].metadata["offered_qos_profiles"])
+    assert qos[0]["durability"] == "transient_local" and qos[0]["reliability"] == "reliable"
+    assert len(rosbag2_meta) == 1
+    assert yaml.safe_load(rosbag2_meta[0].metadata["serialized_metadata"])["message_count"] == len(messages)
+
+
+def test_truncated_file_is_reported_and_recover_saves_its_complete_chunks(live_bag, tmp_path):
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import StreamReader, breakup_chunk
+    from rosbags.highlevel import AnyReader
+
+    from biped_controller.bags.recover import recover
+
+    with open(live_bag["mcap"], "rb") as f:
+        summary = make_reader(f).get_summary()
+    index = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    cut_chunk = index[len(index) // 2]
+    cut = cut_chunk.chunk_start_offset + cut_chunk.chunk_length // 2      # in the middle of a chunk
+    data = live_bag["mcap"].read_bytes()
+    bag = tmp_path / "trunc"
+    bag.mkdir()
+    (bag / "trunc_0.mcap").write_bytes(data[:cut])
+    # messages in the chunks wholly before the cut (chunks of the original, in file order)
+    complete = [ci for ci in index if ci.chunk_start_offset + ci.chunk_length <= cut]
+    in_complete = 0
+    with open(live_bag["mcap"], "rb") as f:
+        chunks = (r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk))
+        for _ci, chunk in zip(complete, chunks):
+            in_complete += sum(1 for r in breakup_chunk(chunk) if isinstance(r, Message))
+    assert len(complete) >= 1 and in_complete > 0
+
+    # the mcap reader does not take it for a complete file
+    truncated = False
+    with open(bag / "trunc_0.mcap", "rb") as f:
+        try:
+            reader = make_reader(f, validate_crcs=True)
+            truncated = reader.get_summary() is None
+            n = sum(1 for _ in reader.iter_messages())
+            truncated = truncated or n < summary.statistics.message_count
+        except Exception:
+            truncated = True
+    assert truncated
+
+    result = recover(bag)
+    saved = result[0]
+    assert saved == result.saved_messages >= in_complete
+    assert saved < summary.statistics.message_count and not result.complete and result.error
+    assert result.chunks == len(complete)
+    assert (bag / "trunc_0.mcap.damaged").exists() and (bag / "metadata.yaml").exists()
+    with open(bag / "trunc_0.mcap", "rb") as f:
+        assert make_reader(f, validate_crcs=True).get_summary().statistics.message_count == saved
+    with AnyReader([bag]) as reader:
+        n = 0
+        for conn, _t, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            n += 1
+    assert n == saved
+    # a complete file recovers to itself
+    again = recover(live_bag["mcap"], tmp_path / "copy")
+    assert again.complete and again.saved_messages == summary.statistics.message_count
+
+
+# ----------------------------------------------------------------------------- replay
+def test_replay_into_a_fresh_graph_reproduces_every_topic(live_bag, ros_env, tmp_path):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rosbags.typesys import Stores, get_typestore
+
+    from biped_controller.nodes.recorder_node import RecorderNode
+    from biped_controller.nodes.replay_node import ReplayNode
+
+    original = _read_mcap(live_bag["mcap"])
+    expected = defaultdict(list)
+    for topic, t, _p, data in sorted(original, key=lambda r: r[1]):
+        if topic in TOPICS:
+            expected[topic].append((t, data))
+    again = tmp_path / "replayed"
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=[], domain_id=ros_env)      # another domain: a fresh graph
+    try:
+        recorder = RecorderNode(context=ctx, parameter_overrides=[
+            Parameter("output", value=str(again)), Parameter("topics", value=list(TOPICS) + ["/clock"]),
+            Parameter("discovery_period_s", value=0.05)])
+        player = ReplayNode(context=ctx, parameter_overrides=[
+            Parameter("bag", value=str(live_bag["bag"])), Parameter("topics", value=list(TOPICS)),
+            Parameter("clock", value=True), Parameter("wait_for_subscribers", value=1)])
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(recorder)
+        ex.add_node(player)
+        full = lambda: all(recorder.message_counts().get(t, 0) >= len(expected[t]) for t in TOPICS)
+        assert _spin_until(ex, lambda: player.done.is_set() and full(), 40.0), recorder.message_counts()
+        _spin_until(ex, lambda: False, 0.2)
+        assert player.error is None
+        assert player.result()["published"] == {t: len(v) for t, v in expected.items()}
+        for n in (player, recorder):
+            ex.remove_node(n)
+            n.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+
+    replayed = defaultdict(list)
+    clocks = []
+    for topic, t, _p, data in _read_mcap(again / "replayed_0.mcap"):
+        if topic == "/clock":
+            clocks.append(data)
+        else:
+            replayed[topic].append((t, data))
+    t0_orig = min(t for v in expected.values() for t, _d in v)
+    t0_rep = min(t for v in replayed.values() for t, _d in v)
+    worst_interval, worst_offset = 0.0, 0.0
+    for topic in TOPICS:
+        assert [d for _t, d in replayed[topic]] == [d for _t, d in expected[topic]], topic  # bytes, order
+        t_o = [t for t, _d in expected[topic]]
+        t_r = [t for t, _d in replayed[topic]]
+        for k in range(1, len(t_o)):
+            worst_interval = max(worst_interval, abs((t_r[k] - t_r[k - 1]) - (t_o[k] - t_o[k - 1])) / 1e6)
+        for a, b in zip(t_o, t_r):
+            worst_offset = max(worst_offset, abs((b - t0_rep) - (a - t0_orig)) / 1e6)
+    # timing tolerance: each inter-message interval within 15 ms of the recorded one, every
+    # message within 25 ms of its recorded time relative to the start (loaded 2-core machine)
+    print(f"replay timing: worst interval error {worst_interval:.2f} ms, worst offset {worst_offset:.2f} ms")
+    assert worst_interval < 15.0, worst_interval
+    assert worst_offset < 25.0, worst_offset
+    # /clock carries the bag's log times, in order
+    store = get_typestore(Stores.ROS2_JAZZY)
+    clock_ns = [c.clock.sec * 10**9 + c.clock.nanosec
+                for c in (store.deserialize_cdr(d, "rosgraph_msgs/msg/Clock") for d in clocks)]
+    played_times = sorted({t for v in expected.values() for t, _d in v})
+    assert clock_ns == played_times, (len(clock_ns), len(played_times))
+
+
+def test_player_rate_start_offset_loop_and_clock(live_bag):
+    from biped_controller.bags.replay import Player, replay_qos
+
+    msgs = sorted((t, topic) for topic, t, _p, _d in _read_mcap(live_bag["mcap"]) if topic in TOPICS)
+    offset_s = 0.5
+    player = Player(live_bag["bag"], rate=4.0, start_offset_s=offset_s, topics=list(TOPICS), clock=True)
+    # the offset counts from the bag's first message (any topic)
+    wanted = [(t, topic) for t, topic in msgs if t >= player.bag_start_ns + int(offset_s * 1e9)]
+    assert 0 < len(wanted) < len(msgs)
+    out, clock = [], []
+    player.run(lambda topic, data: out.append((time.monotonic(), topic)), clock.append)
+    assert [topic for _w, topic in out] == [topic for _t, topic in wanted]
+    assert clock == sorted({t for t, _topic in wanted})                # bag times, once each
+    span_bag = (wanted[-1][0] - wanted[0][0]) / 1e9
+    assert abs((out[-1][0] - out[0][0]) - span_bag / 4.0) < 0.05      # 4x faster
+    # loop: plays again until stopped
+    looper = Player(live_bag["mcap"], rate=20.0, loop=True, topics=["/biped/gait_plan"])
+    seen = []
+
+    def publish(topic, data):
+        seen.append(data)
+        if len(seen) == 7:
+            looper.stop()
+    looper.run(publish)
+    assert len(seen) == 7 and seen[3] == seen[0] and looper.loops_done == 2
+    with pytest.raises(ValueError):
+        Player(live_bag["bag"], topics=["/not/in/the/bag"])
+    # playback QoS from the recorded offers
+    assert replay_qos([{"reliability": "reliable", "durability": "transient_local", "depth": 1}]) == (True, True, 1)
+    assert replay_qos([{"reliability": "best_effort", "durability": "volatile", "depth": 7}], 100) == (False, False, 100)
+    assert replay_qos([{"reliability": "best_effort", "durability": "volatile"},
+                       {"reliability": "reliable", "durability": "volatile"}])[:2] == (True, False)
+
+
+# ----------------------------------------------------------------------------- processes
+def test_sigint_and_sigterm_finalise_and_sigkill_is_recoverable(ros_env, tmp_path):
+    import rclpy
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    from std_msgs.msg import String
+
+    from biped_controller.bags.recover import recover
+    from biped_planner.nodes.runtime import RELIABLE
+
+    n_msgs = 300
+    procs = {}
+    for name in ("interrupted", "terminated", "killed"):
+        procs[name] = subprocess.Popen(
+            [sys.executable, "-m", "biped_controller.nodes.recorder_node", "--ros-args",
+             "-p", f"output:={tmp_path / name}", "-p", "topics:=[/chatter]", "-p", "flush_period_s:=0.2",
+             "-p", "chunk_size:=4096", "-p", "discovery_period_s:=0.1",
+             "-p", f"compression:={'lz4' if name == 'terminated' else 'zstd'}"],
+            env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=[], domain_id=ros_env)
+    try:
+        node = rclpy.create_node("chatter", context=ctx)
+        pub = node.create_publisher(String, "/chatter", RELIABLE)
+        t0 = time.monotonic()
+        while pub.get_subscription_count() < 3 and time.monotonic() - t0 < 40:
+            assert all(p.poll() is None for p in procs.values())
+            time.sleep(0.05)
+        assert pub.get_subscription_count() == 3
+        time.sleep(0.3)
+        for i in range(n_msgs):
+            pub.publish(String(data=f"hello {i}"))
+            time.sleep(0.002)
+        time.sleep(1.0)                                   # received, and flushed (0.2 s)
+        procs["interrupted"].send_signal(signal.SIGINT)
+        procs["terminated"].send_signal(signal.SIGTERM)
+        procs["killed"].kill()                            # SIGKILL: no chance to finish
+        for name in ("interrupted", "terminated"):
+            _out, err = procs[name].communicate(timeout=20)
+            assert procs[name].returncode == 0, err
+        procs["killed"].wait(timeout=10)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+        rclpy.shutdown(context=ctx)
+
+    for name in ("interrupted", "terminated"):
+        finished = tmp_path / name
+        with open(finished / f"{name}_0.mcap", "rb") as f:
+            summary = make_reader(f, validate_crcs=True).get_summary()
+        assert summary is not None, name                                # finalised
+        assert {ci.compression for ci in summary.chunk_indexes} == {"lz4" if name == "terminated" else "zstd"}
+        topic_ids = {ch.topic: cid for cid, ch in summary.channels.items()}
+        assert summary.statistics.channel_message_counts[topic_ids["/chatter"]] == n_msgs
+        assert (finished / "metadata.yaml").exists()
+        with AnyReader([finished]) as reader:
+            assert [reader.deserialize(raw, c.msgtype).data for c, _t, raw in reader.messages()] == \
+                [f"hello {i}" for i in range(n_msgs)]
+
+    killed = tmp_path / "killed"
+    assert not (killed / "metadata.yaml").exists()
+    with open(killed / "killed_0.mcap", "rb") as f:
+        try:
+            unfinished = make_reader(f).get_summary() is None
+        except Exception:
+            unfinished = True
+    assert unfinished
+    result = recover(killed)
+    assert result.topics == {"/chatter": n_msgs} and result.saved_messages == n_msgs   # all flushed
+    with AnyReader([killed]) as reader:
+        assert sum(1 for _ in reader.messages()) == n_msgs
+
+
+def test_bench_recorder_sustains_1khz_with_zero_loss_near_bare_cpu(ros_env, capsys):
+    from biped_controller.bags.bench import bench_recorder
+
+    res = bench_recorder(rates=[1000.0], duration_s=2.0, domain_id=ros_env)
+    out = capsys.readouterr().out
+    with capsys.disabled():
+        sys.stdout.write("\n" + out)
+    assert "msg/s" in out and "MB/s" in out and "us/msg" in out
+    stage = res["sustained"]
+    assert stage is not None and stage["loss_recorder"] == 0 and stage["recorded"] == 2000
+    assert stage["rate_msgs_per_s"] > 900 and stage["mb_per_s"] > 0
+    assert stage["cpu_us_per_msg_bare"] > 0 and stage["cpu_us_per_msg_recorder"] > 0
+    assert stage["cpu_ratio"] < 1.5, stage                     # the goal: within 1.5x of bare

@@ -1,0 +1,50 @@
+"""The demo's bag: read by the independent rosbags library with zero loss, and analysed."""
+import os
+from pathlib import Path
+
+import pytest
+
+from biped_controller.demo import DemoConfig, run_demo
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    os.environ["ROS_DOMAIN_ID"] = str(160 + os.getpid() % 40)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+    bag = tmp_path_factory.mktemp("runs") / "demo_bag"
+    r = run_demo(DemoConfig(steps=4, eigenvalue=False, bag_dir=str(bag)), progress=lambda line: None)
+    assert r["steps_walked"] == 4 and not r["fell"]
+    return r
+
+
+@pytest.mark.parametrize("which", ["folder", "mcap"])
+def test_rosbags_reads_every_message_of_the_demo_bag(demo_run, which):
+    from rosbags.highlevel import AnyReader
+
+    bag = Path(demo_run["bag"])
+    paths = [bag] if which == "folder" else [next(bag.glob("*.mcap"))]
+    with AnyReader(paths) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        counts = {}
+        for conn, _t, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)              # every message deserialises
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+    assert types["/joint_states"] == "sensor_msgs/msg/JointState"
+    assert types["/biped/gait_plan"] == "biped_msgs/msg/GaitPlan"
+    assert types["/biped/walker_state"] == "biped_msgs/msg/WalkerState"
+    sent = demo_run["messages_per_topic"]
+    assert set(sent) <= set(counts)
+    for topic, n in sent.items():
+        assert counts[topic] == n, (topic, counts[topic], n)   # zero loss at 1 kHz
+
+
+def test_analysis_of_the_demo_bag(demo_run):
+    a = demo_run["analysis"]
+    assert a["steps"] == demo_run["steps_walked"]
+    names = {Path(f).name for f in a["figures"]}
+    assert {"joint_tracking.png", "tracking_error.png", "torques.png", "stick_figure.png",
+            "paths.png", "steps.png"} <= names
+    for f in a["figures"]:
+        assert Path(f).stat().st_size > 5000
+    assert (Path(a["dir"]) / "report.md").exists() and (Path(a["dir"]) / "report.json").exists()
