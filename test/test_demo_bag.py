@@ -48,3 +48,17 @@ def test_analysis_of_the_demo_bag(demo_run):
     for f in a["figures"]:
         assert Path(f).stat().st_size > 5000
     assert (Path(a["dir"]) / "report.md").exists() and (Path(a["dir"]) / "report.json").exists()
+
+
+def test_biped_analyze_command_on_the_demo_bag(demo_run, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "analysis"
+    r = subprocess.run([sys.executable, "-m", "biped_controller.cli", "analyze", demo_run["bag"], "--out", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["steps"] == demo_run["steps_walked"]
+    assert len(list(out.glob("*.png"))) >= 6
