@@ -64,6 +64,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .constraints import stack_constraints
 from .compiled import compile_functions
 from .gait import GaitSpec, PlannerOptions
 from .model.dynamics import BipedModel, default_model
@@ -284,17 +285,7 @@ class CollocationTranscription:
         if not self.use_impulse:
             hv = _hip_velocity_function(model)
             cons.append(("hip_velocity_continuous", hv(q[:, 0], qd[:, 0]) - hv(q[:, M - 1], qd[:, M - 1]), 0.0, 0.0))
-        g_parts, lbg, ubg, self.constraint_blocks = [], [], [], []
-        offset = 0
-        for name, expr, lo, hi in cons:
-            n = expr.numel()
-            g_parts.append(expr)
-            lbg += [lo] * n
-            ubg += [hi] * n
-            self.constraint_blocks.append((name, offset, offset + n))
-            offset += n
-        g = ca.vertcat(*g_parts)
-        self.lbg, self.ubg = np.array(lbg, float), np.array(ubg, float)
+        g, self.lbg, self.ubg, self.constraint_blocks = stack_constraints(cons)
 
         # simple bounds: joint speeds, torques, knees forward
         eff, vel = model.effort_limit, model.velocity_limit

@@ -32,6 +32,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import compile_functions
+from .constraints import stack_constraints
 from .gait import GaitSpec, PlannerOptions
 from .model.dynamics import REL_FROM_ABS, BipedModel
 from .model.ik import leg_ik_function
@@ -237,15 +238,7 @@ class FourierTranscription:
         tau, force, q, qd, qdd = (main[k] for k in ("tau", "force", "q", "qd", "qdd"))
         lam, du, mom_res, v_trailing = (main[k] for k in ("lam", "du", "mom_res", "v_trailing"))
         J_L, J_H, r = main["J_L"], main["J_H"], main["r"]
-        g_parts, lbg, ubg, self.constraint_blocks = [], [], [], []
-        offset = 0
-        for name, expr, lo, hi in main["cons"]:
-            n = expr.numel()
-            g_parts.append(expr)
-            lbg += [lo] * n
-            ubg += [hi] * n
-            self.constraint_blocks.append((name, offset, offset + n))
-            offset += n
+        g, self.lbg, self.ubg, self.constraint_blocks = stack_constraints(main["cons"])
         # The Hessian of the Lagrangian is taken from the same pipeline with the torso of
         # ``opt.hessian_newton_steps`` differentiable Newton steps from the linear solution
         # (0: the linearised torso's curvature; a model of the curvature only -- the gradients
@@ -253,8 +246,6 @@ class FourierTranscription:
         second = downstream(newton_plain(c_lin, opt.hessian_newton_steps)) if self.torso == "exact" else main
         self.f_exact = p[P_FSCALE] * (second["J_L"] + second["J_H"])
         self.g_exact = ca.vertcat(*[e for _, e, _, _ in second["cons"]])
-        g = ca.vertcat(*g_parts)
-        self.lbg, self.ubg = np.array(lbg, float), np.array(ubg, float)
         fscale = p[P_FSCALE]
         self.x_sym, self.p_sym = x, p
         self.f_expr, self.g_expr = fscale * (J_L + J_H), g

@@ -22,7 +22,6 @@ import pytest
 from biped_planner.collocation import DEFAULT_INTERVALS, CollocationPlan, plan_collocation, transcription_for
 from biped_planner.gait import GaitSpec
 from biped_planner.model import default_model
-from biped_planner.planner import Planner
 
 ANKLE_RESIDUAL_TOL_NM = 0.6
 RK4_DT_S = 0.25e-3
@@ -32,15 +31,8 @@ RK4_QD_TOL_RADPS = 2e-2
 
 
 @pytest.fixture(scope="module")
-def planner():
-    return Planner()
-
-
-@pytest.fixture(scope="module")
-def fourier(planner):
-    p = planner.plan(GaitSpec())
-    assert p.success, p.message
-    return p
+def fourier(plan):
+    return plan                     # the default Fourier plan (conftest)
 
 
 @pytest.fixture(scope="module")

@@ -1,24 +1,16 @@
 """Node behaviours: superseded requests, markers, safe mode, free-running plant, gait adjustment."""
-import os
 import time
 
 import pytest
 
 from biped_controller.gait_adjust import AdjustConfig, GaitAdjuster
 
-_DOMAIN = [110 + (os.getpid() % 50)]
-
-
 @pytest.fixture
-def ros(monkeypatch):
+def ros(domain):
     """A fresh context on a domain of its own; yields (context, executor, spin_until)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    _DOMAIN[0] += 1
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(_DOMAIN[0]))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    monkeypatch.setenv("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=[])
     ex = SingleThreadedExecutor(context=ctx)

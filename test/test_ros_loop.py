@@ -14,19 +14,6 @@ import pytest
 from biped_controller.demo import DemoConfig, run_demo
 
 VENV = Path(sys.prefix)
-_DOMAIN = [60 + (os.getpid() % 50)]
-
-
-@pytest.fixture
-def domain(monkeypatch):
-    """A ROS domain of its own per test, localhost discovery (platform notes)."""
-    _DOMAIN[0] += 1
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(_DOMAIN[0]))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    monkeypatch.setenv("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
-    return _DOMAIN[0]
-
-
 def test_demo_walks_20_steps_over_topics(domain, tmp_path):
     r = run_demo(DemoConfig(steps=20, bag_dir=None), progress=lambda line: None)
     assert r["steps_walked"] == 20 and not r["fell"], r["fall_reason"]
