@@ -25,8 +25,7 @@ from biped_planner.plan import Plan
 
 
 class PhaseReference:
-    """Chebyshev coefficients of h_d(s), h_d'(s), h_d''(s) for the four actuated joints,
-    plus the time of each phase t(s) and the plan's torques as functions of s."""
+    """Chebyshev coefficients of h_d(s), h_d'(s), h_d''(s) for the four actuated joints."""
 
     def __init__(self, plan: Plan, degree: int = 64):
         if not plan.success:
@@ -52,23 +51,16 @@ class PhaseReference:
         t[0], t[-1] = 0.0, tf
         e = plan.evaluate(t)
         s_check = (e["com"][:, 0] - self.com_x0) / span
-        self.phase_inversion_error = float(np.max(np.abs(s_check - nodes)))
+        if np.max(np.abs(s_check - nodes)) > 1e-9:
+            raise ValueError("plan: could not invert the phase s(t) to 1e-9")
         u = 2.0 * nodes - 1.0
         fit = lambda values: npcheb.chebfit(u, values, degree)
         self.coeffs = np.vstack([fit(e["q"][:, j]) for j in range(1, 5)])       # 4 x (degree+1), in u
         # derivatives in s: d/ds = 2 d/du
         self.coeffs_s = np.vstack([2.0 * _pad(npcheb.chebder(c), degree) for c in self.coeffs])
         self.coeffs_ss = np.vstack([4.0 * _pad(npcheb.chebder(c, 2), degree) for c in self.coeffs])
-        self.time_coeffs = fit(t)                                              # t(s)
-        self.torque_coeffs = np.vstack([fit(e["tau"][:, j]) for j in range(1, 5)])
         self.impulse_torques = np.asarray(plan.impulse_torques, float)
         self.period_s = tf
-        self.stride_m = plan.spec.stride_m
-
-    def phase_of_time(self, t):
-        """Planned phase at time t (for reports): inverse of t(s) on the plan's dense grid."""
-        s = np.linspace(0.0, 1.0, 2001)
-        return np.interp(t, npcheb.chebval(2 * s - 1, self.time_coeffs), s)
 
     def evaluate(self, s):
         """h_d, h_d', h_d'' (each 4 x len(s)) with the Taylor continuation outside [0, 1]."""

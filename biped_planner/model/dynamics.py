@@ -179,7 +179,6 @@ class BipedModel:
         jac_swing_ext = ca.jacobian(points[:, 5], qe)
         self.swing_foot_jacobian_ext = ca.Function("swing_foot_jacobian_ext", [qe], [jac_swing_ext])
         self.points_ext = ca.Function("points_ext", [qe], [points])
-        self.com_ext = ca.Function("com_ext", [qe], [com])
 
         # Pinned single-support model: p = 0, p' = 0, p'' = 0
         qs, qds, qdds = ca.SX.sym("q", 5), ca.SX.sym("qd", 5), ca.SX.sym("qdd", 5)
