@@ -9,8 +9,8 @@ from biped_planner.gait import GaitSpec
 
 
 def test_nominal_walk_and_stable_step_map(plan):
-    r = run_loop(plan, 30)
-    assert not r.fell and r.steps == 30, r.fall_reason
+    r = run_loop(plan, 100)                               # the goal: 100 steps
+    assert not r.fell and r.steps == 100, r.fall_reason
     rms = np.degrees(r.rms_error_rad)
     print("RMS output error (deg):", rms)
     assert np.all(rms < 0.1)
