@@ -62,3 +62,28 @@ def test_biped_analyze_command_on_the_demo_bag(demo_run, tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert report["steps"] == demo_run["steps_walked"]
     assert len(list(out.glob("*.png"))) >= 6
+
+
+def test_biped_bag_recover_on_a_truncated_demo_bag(demo_run, tmp_path):
+    import shutil
+    import subprocess
+    import sys
+
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    bag = tmp_path / "cut"
+    shutil.copytree(demo_run["bag"], bag)
+    mcap_file = next(bag.glob("*.mcap"))
+    mcap_file.write_bytes(mcap_file.read_bytes()[: mcap_file.stat().st_size * 2 // 3])
+    with open(mcap_file, "rb") as fh:                           # truncated: no summary to trust
+        with pytest.raises(Exception):
+            list(make_reader(fh, validate_crcs=True).iter_messages())
+    r = subprocess.run([sys.executable, "-m", "biped_controller.cli", "bag", "recover", str(bag)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    saved = int(r.stdout.split("recovered ")[1].split()[0])
+    total = sum(demo_run["messages_recorded"].values())
+    assert 0 < saved < total
+    with AnyReader([bag]) as reader:                            # the recovered bag is finished
+        assert sum(1 for _ in reader.messages()) == saved
