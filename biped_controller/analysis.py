@@ -749,7 +749,13 @@ class _Context:
         return _save(fig, path)
 
     def _world_points(self):
-        """Chain points (2, N, 6) in the world frame, CoM (2, N); rows with a state only."""
+        """Chain points (2, N, 6) in the world frame, CoM (2, N); rows with a state only.
+        Computed once (the stick figure and the paths both use them)."""
+        if not hasattr(self, "_world_points_cache"):
+            self._world_points_cache = self._compute_world_points()
+        return self._world_points_cache
+
+    def _compute_world_points(self):
         if self.chain is None:
             raise ValueError("no chain state")
         ok = np.isfinite(self.chain["q"]).all(axis=1) & np.isfinite(self.chain["foot_x"])
