@@ -145,6 +145,18 @@ def _cmd_bench(args) -> int:
         res = bench_recorder(rates=args.rates, duration_s=args.duration,
                              print_fn=lambda line: sys.stdout.write(line + "\n"))
         return 0 if res["sustained"] else 1
+    if args.what == "replay":
+        from .bags.replay_timing import bench_replay
+
+        if not args.bag:
+            raise UsageError("replay: give the bag to replay: biped bench replay --bag BAG")
+        if args.repeats < 1:
+            raise UsageError(f"repeats: must be >= 1, got {args.repeats}")
+        if args.rate <= 0:
+            raise UsageError(f"rate: must be > 0, got {args.rate}")
+        res = bench_replay(args.bag, rate=args.rate, repeats=args.repeats,
+                           print_fn=lambda line: sys.stdout.write(line + "\n"))
+        return 0 if not any(r["lost"] for r in res["runs"]) else 1
     if args.what == "loop":
         from .bench import bench_loop
 
@@ -263,7 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_figures)
 
     p = sub.add_parser("bench", help="benchmarks that print measured figures")
-    p.add_argument("what", choices=["planner", "loop", "recorder"])
+    p.add_argument("what", choices=["planner", "loop", "recorder", "replay"])
+    p.add_argument("--bag", metavar="BAG", help="replay: the bag (folder or .mcap) to replay")
+    p.add_argument("--rate", type=float, default=1.0, help="replay: playback speed factor")
     p.add_argument("--rates", type=float, nargs="+", default=[1000.0, 2000.0, 4000.0],
                    help="recorder: message rates (1/s)")
     p.add_argument("--duration", type=float, default=3.0, help="recorder: seconds per rate")

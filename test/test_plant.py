@@ -1,6 +1,5 @@
 """The simulated robot (biped_controller/plant.py): integration, heel strike, saturation, push,
-falls, model mismatch, impulse spreading and speed."""
-import time
+falls, model mismatch, impulse spreading, compiled code."""
 
 import numpy as np
 import pytest
@@ -369,14 +368,17 @@ def test_sensors():
     assert eff[3] == pytest.approx(-plant.u_applied[1])         # right (stance) hip = -u_stance_hip
 
 
-def test_plant_runs_several_times_faster_than_real_time(plant):
+def test_compiled_plant_agrees_with_the_casadi_virtual_machine(plant):
+    """The C the plant compiles is the same function: 200 control periods with torques, both ways.
+    (Its speed is a benchmark claim: ``biped bench loop``.)"""
     q0, qd0 = _swing_state()
-    best = 0.0
-    for _ in range(3):
-        plant.reset(q0, qd0)
-        t0 = time.perf_counter()
+    interpreted = Plant(PlantConfig(compile=False))
+    u = np.array([1.5, -2.0, 0.8, 0.4])
+    for p in (plant, interpreted):
+        p.reset(q0, qd0)
         for _ in range(200):
-            plant.advance(np.zeros(4), None, PERIOD)
-        wall = time.perf_counter() - t0
-        best = max(best, plant.t / wall)
-    assert best > (5.0 if plant.compiled else 2.0), f"real-time factor {best:.1f}"
+            p.advance(u, None, PERIOD)
+    assert plant.compiled and not interpreted.compiled
+    assert plant.t == pytest.approx(interpreted.t, abs=1e-12)
+    np.testing.assert_allclose(plant.q, interpreted.q, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(plant.qd, interpreted.qd, rtol=0, atol=1e-9)

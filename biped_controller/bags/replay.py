@@ -126,6 +126,9 @@ class Player:
         self.stop_event = threading.Event()
         self.published: Dict[str, int] = {t: 0 for t in self.play_topics}
         self.loops_done = 0
+        # system time (ns) of each loop's schedule origin: a message of log time t is due at
+        # origin + (t - bag start - start offset) / rate; lets a reader measure the lateness
+        self.origins_ns: List[int] = []
         with open(self.path, "rb") as f:
             stats = make_reader(f).get_summary().statistics
         self.bag_start_ns = int(stats.message_start_time) if stats and stats.message_count else 0
@@ -134,26 +137,34 @@ class Player:
     def stop(self) -> None:
         self.stop_event.set()
 
-    def _wait_until(self, target: float, now: Callable[[], float]) -> bool:
-        """Sleep until monotonic ``target``; False if stopped meanwhile."""
+    def _wait_until(self, target: float, now: Callable[[], float],
+                    sleep: Callable[[float], bool]) -> bool:
+        """Sleep until ``target`` on the ``now`` clock; False if stopped meanwhile."""
         while True:
             dt = target - now()
             if dt <= 0:
                 return not self.stop_event.is_set()
-            if self.stop_event.wait(min(dt, 0.1)):
+            if sleep(min(dt, 0.1)):
                 return False
 
     def run(self, publish: Callable[[str, bytes], None],
             publish_clock: Optional[Callable[[int], None]] = None,
-            now: Callable[[], float] = time.monotonic) -> Dict[str, int]:
-        """Publish every message; returns the count per topic (over all loops)."""
+            now: Callable[[], float] = time.monotonic,
+            sleep: Optional[Callable[[float], bool]] = None) -> Dict[str, int]:
+        """Publish every message; returns the count per topic (over all loops).
+
+        ``now`` (seconds) and ``sleep(dt) -> stopped`` are the clock; the defaults are the monotonic
+        clock and a wait on the stop event (tests pass a virtual clock).
+        """
+        sleep = self.stop_event.wait if sleep is None else sleep
         t_start = self.bag_start_ns + self.start_offset_ns
         while not self.stop_event.is_set():
             wall0 = now()
+            self.origins_ns.append(time.time_ns())
             last_clock = None
             n = 0
             for topic, t, data in iter_messages(self.path, self.play_topics, start_time=t_start):
-                if not self._wait_until(wall0 + (t - t_start) / 1e9 / self.rate, now):
+                if not self._wait_until(wall0 + (t - t_start) / 1e9 / self.rate, now, sleep):
                     return dict(self.published)
                 if self.clock and publish_clock is not None and t != last_clock:
                     publish_clock(t)

@@ -122,7 +122,9 @@ class ReplayNode(Node):
 
     def result(self) -> Dict:
         return {"published": dict(self.player.published), "loops": self.player.loops_done,
-                "bag": str(self.player.path), "error": repr(self.error) if self.error else None}
+                "bag": str(self.player.path), "error": repr(self.error) if self.error else None,
+                "origins_ns": list(self.player.origins_ns), "bag_start_ns": self.player.bag_start_ns,
+                "start_offset_ns": self.player.start_offset_ns, "rate": self.player.rate}
 
     def destroy_node(self):
         self.stop()
@@ -147,7 +149,8 @@ def replay(bag, rate: float = 1.0, loop: bool = False, start_offset_s: float = 0
            timeout_s: Optional[float] = None, node_name: str = "replay") -> Dict:
     """Play ``bag`` into the graph as a node; returns when playback ends (or after ``timeout_s``,
     or on shutdown / Ctrl-C). ``context``: an initialised rclpy context (default: a new one on
-    ``$ROS_DOMAIN_ID``). Returns ``{"published": {topic: n}, "loops", "bag", "error"}``."""
+    ``$ROS_DOMAIN_ID``). Returns ``{"published": {topic: n}, "loops", "bag", "error", "origins_ns",
+    "bag_start_ns", "start_offset_ns", "rate"}`` (the schedule: see ``Player.origins_ns``)."""
     own = context is None
     ctx = context
     if own:
