@@ -4,14 +4,15 @@ The nodes are the same classes ``ros2 run`` starts; here they share an executor 
 context of their own). The plant runs in lockstep, so the run is deterministic. Progress: a
 line per step. The summary (and ``--json``) reports steps walked, falls, RMS tracking error
 per joint, the dominant eigenvalue of the nominal loop's step-to-step map (finite differences,
-without ROS), sim and wall time, and the plans used.
+without ROS), sim and wall time, and the plans used. With a bag, the recorder runs in a child
+process (:mod:`biped_controller.nodes.recorder_process`) and the start-up plan waits until it
+has matched every publisher.
 """
 from __future__ import annotations
 
 import collections
 import json
 import os
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,12 +61,13 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     try:
         if cfg.bag_dir is not None:
             from .bags.writer import default_bag_name
-            from .nodes.recorder_node import RecorderNode
+            from .nodes.recorder_process import RecorderProcess
 
-            bag_dir = cfg.bag_dir or str(Path("runs") / default_bag_name())
-            recorder = RecorderNode(context=context, parameter_overrides=[Parameter("output", value=bag_dir)])
+            # its own process (started first: it imports rclpy while we build the nodes)
+            recorder = RecorderProcess(cfg.bag_dir or str(Path("runs") / default_bag_name()))
         planner = PlannerNode(context=context, parameter_overrides=sim + [
-            Parameter("stride_m", value=float(cfg.stride_m)), Parameter("period_s", value=float(cfg.period_s))])
+            Parameter("stride_m", value=float(cfg.stride_m)), Parameter("period_s", value=float(cfg.period_s)),
+            Parameter("plan_at_startup", value=recorder is None)])
         # the controller needs no /clock: it stamps with the state it answers, its timers are wall
         controller = ControllerNode(context=context, parameter_overrides=[Parameter("mode", value=cfg.mode)])
         plant_params = [Parameter("mass_factors", value=[float(x) for x in cfg.mass_factors]),
@@ -79,25 +81,18 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         nodes = [planner, controller, plant]
         for n in nodes:
             executor.add_node(n)
-        rec_thread, rec_stop = None, threading.Event()
-        if recorder is not None:
-            # the EventsExecutor does not take raw subscriptions: the recorder spins its own
-            # (single-threaded) executor in a thread of this process
-            from rclpy.executors import SingleThreadedExecutor
-
-            rec_executor = SingleThreadedExecutor(context=context)
-            rec_executor.add_node(recorder)
-            recorder.discover()          # subscribe to every publisher now, before the walk starts
-
-            def spin_recorder():
-                while not rec_stop.is_set() and rclpy.ok(context=context):
-                    rec_executor.spin_once(timeout_sec=0.05)
-
-            rec_thread = threading.Thread(target=spin_recorder, name="recorder", daemon=True)
-            rec_thread.start()
-            progress(f"recording to {recorder.bag_dir}")
         demo_sent = collections.Counter()
         request_pub = counted_publisher(controller, demo_sent, GaitRequest, "/biped/gait_request", RELIABLE)
+        if recorder is not None:
+            # nothing volatile is published before the start-up plan (the plant starts on it):
+            # plan once every publisher has matched the recorder, and the bag misses nothing
+            bag_dir = recorder.wait_ready()
+            missing = recorder.wait_subscribed(nodes)
+            if missing:
+                progress(f"demo: the recorder has not subscribed to {', '.join(missing)}: their "
+                         "first messages may be missing from the bag")
+            progress(f"recording to {bag_dir} (recorder process {recorder.process.pid})")
+            planner.plan_startup()
         wall0 = time.perf_counter()
         sim_wall0 = None
         last_step, replanned = -1, False
@@ -150,21 +145,24 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         }
         plan = controller.controller.plan if controller.controller else None
         if recorder is not None:
-            time.sleep(0.3)                                  # let the recorder take the last ones
-            rec_stop.set()
-            rec_thread.join(timeout=5.0)
-            recorder.close()
-            result["bag"] = str(recorder.bag_dir)
-            result["messages_recorded"] = dict(recorder.message_counts())
+            # the bag is complete once it holds what the nodes sent (bounded wait)
+            counts = recorder.wait_counts(result["messages_per_topic"])
+            short = {t: (counts.get(t, 0), n) for t, n in result["messages_per_topic"].items()
+                     if counts.get(t, 0) < n}
+            if short:
+                progress("demo: the bag is short of what was sent (recorded, sent): "
+                         + ", ".join(f"{t} {c}/{n}" for t, (c, n) in sorted(short.items())))
+            result["bag"] = str(bag_dir)
+            result["messages_recorded"] = dict(recorder.stop()["counts"])
+            recorder = None
         for n in nodes:
             executor.remove_node(n)
             n.destroy_node()
-        if recorder is not None:
-            rec_executor.remove_node(recorder)
-            recorder.destroy_node()
     finally:
+        if recorder is not None:            # an error on the way: do not leave it running
+            recorder.kill()
         rclpy.shutdown(context=context)
-    if recorder is not None and cfg.analyze:
+    if "bag" in result and cfg.analyze:
         from .analysis import analyze_bag
 
         out = Path(str(result["bag"]).rstrip("/") + "_analysis")

@@ -499,3 +499,43 @@ def test_bench_recorder_sustains_1khz_with_zero_loss_near_bare_cpu(ros_env, caps
     assert stage["rate_msgs_per_s"] > 900 and stage["mb_per_s"] > 0
     assert stage["cpu_us_per_msg_bare"] > 0 and stage["cpu_us_per_msg_recorder"] > 0
     assert stage["cpu_ratio"] < 1.5, stage                     # the goal: within 1.5x of bare
+
+
+def test_recorder_process_protocol_and_the_parent_going_away(ros_env, tmp_path):
+    """The demo's recorder child: it waits for matching, reports counts, finishes on stop and
+    also when its parent goes away (end of stdin)."""
+    import rclpy
+    from mcap.reader import make_reader
+    from std_msgs.msg import String
+
+    from biped_controller.nodes.recorder_process import RecorderProcess
+    from biped_planner.nodes.runtime import RELIABLE
+
+    first, orphan = RecorderProcess(str(tmp_path / "first")), RecorderProcess(str(tmp_path / "orphan"))
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=[], domain_id=ros_env)
+    try:
+        node = rclpy.create_node("talker", context=ctx)
+        pub = node.create_publisher(String, "/talk", RELIABLE)
+        assert first.wait_ready() == str(tmp_path / "first")
+        orphan.wait_ready()
+        assert first.wait_subscribed([node]) == [] and orphan.wait_subscribed([node]) == []
+        assert pub.get_subscription_count() == 2          # both matched: nothing below is lost
+        for i in range(200):
+            pub.publish(String(data=f"m{i}"))
+        assert first.wait_counts({"/talk": 200})["/talk"] == 200
+        assert first.stop()["counts"]["/talk"] == 200 and first.process.returncode == 0
+        orphan.wait_counts({"/talk": 200})
+        orphan.process.stdin.close()                        # as if the demo died
+        assert orphan.process.wait(timeout=30) == 0
+        node.destroy_node()
+    finally:
+        first.kill()
+        orphan.kill()
+        rclpy.shutdown(context=ctx)
+    for name in ("first", "orphan"):
+        with open(tmp_path / name / f"{name}_0.mcap", "rb") as f:
+            summary = make_reader(f, validate_crcs=True).get_summary()
+        talk = [c.id for c in summary.channels.values() if c.topic == "/talk"]
+        assert summary.statistics.channel_message_counts[talk[0]] == 200, name
+        assert (tmp_path / name / "metadata.yaml").exists()

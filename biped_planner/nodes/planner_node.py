@@ -8,12 +8,13 @@ Topics
   pub  /biped/markers        visualization_msgs/MarkerArray     the robot, ~30 Hz (from the plant's state)
   sub  /joint_states, /biped/contact                  for the markers
 Parameters: params_file (robot YAML, '' = Table 1), nodes (Chebyshev intervals), the default
-request's fields (stride_m, period_s, impulse_weight, ...), trajectory_rate_hz, markers_rate_hz.
+request's fields (stride_m, period_s, impulse_weight, ...), trajectory_rate_hz, markers_rate_hz,
+plan_at_startup (default true).
 
 Solves run in a worker thread (the executor never blocks). The newest request wins: a request
 still queued when a newer one arrives is answered "superseded". An invalid request is answered
 with a message naming the field and never replaces the plan in force. The default gait is
-planned at start-up.
+planned at start-up (or when ``plan_startup()`` is called, with plan_at_startup false).
 """
 from __future__ import annotations
 
@@ -68,6 +69,12 @@ class PlannerNode(Node):
         self.answers = 0
         self._worker = threading.Thread(target=self._work, name="planner-worker", daemon=True)
         self._worker.start()
+        if self.declare_parameter("plan_at_startup", True).value:
+            self.plan_startup()
+
+    def plan_startup(self) -> None:
+        """Plan the gait of the node's parameters (done at start-up unless ``plan_at_startup``
+        is false: then whoever starts the node calls this, e.g. once a recorder listens)."""
         startup = GaitSpec(**{f: self.get_parameter(f).value for f in SPEC_FIELDS}, request_id="startup")
         self._enqueue(startup, "startup")
 

@@ -1,0 +1,186 @@
+"""The recorder node in a process of its own, driven over its stdin/stdout (used by ``biped demo``).
+
+Why a process: rclpy's EventsExecutor (the demo's) takes no raw subscriptions, so an in-process
+recorder needs a thread of its own, and under the GIL its callbacks slowed the 1 kHz walk to a
+quarter of real time. In a child process the recorder runs on the other core.
+
+Protocol: one JSON object per line. The child writes ``{"ready": true, "bag": DIR}`` once its
+node is up; then answers each request line of the parent:
+  ``{"cmd": "status"}`` -> ``{"topics": [recorded topics], "counts": {topic: messages}}``
+  ``{"cmd": "stop"}``   -> finishes the bag -> ``{"closed": true, "counts": {...}, "bag": DIR}``
+End of stdin (the parent died) stops it as ``stop`` does; so do SIGINT and SIGTERM (the node's
+shutdown hook finishes the bag). Logging goes to stderr.
+"""
+from __future__ import annotations
+
+import json
+import queue
+import subprocess
+import sys
+import threading
+import time
+from typing import Dict, Iterable, List, Optional
+
+
+# ----------------------------------------------------------------------------- child
+def _child(argv: Optional[List[str]] = None) -> int:
+    import argparse
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.task import Future
+
+    from .recorder_node import RecorderNode
+
+    ap = argparse.ArgumentParser(prog="recorder_process")
+    ap.add_argument("--output", required=True, help="the bag folder")
+    ap.add_argument("--compression", default="zstd")
+    ap.add_argument("--discovery-period", type=float, default=0.05, metavar="S")
+    a = ap.parse_args(argv)
+
+    def say(obj) -> None:
+        sys.stdout.write(json.dumps(obj) + "\n")
+        sys.stdout.flush()
+
+    rclpy.init(args=[])
+    node = None
+    try:
+        node = RecorderNode(parameter_overrides=[
+            Parameter("output", value=a.output), Parameter("compression", value=a.compression),
+            Parameter("discovery_period_s", value=float(a.discovery_period))])
+        requests: "queue.Queue[dict]" = queue.Queue()
+
+        def read_stdin():
+            for line in sys.stdin:
+                line = line.strip()
+                if line:
+                    try:
+                        requests.put(json.loads(line))
+                    except ValueError:
+                        say({"error": f"not JSON: {line[:80]}"})
+            requests.put({"cmd": "stop"})                    # the parent went away
+
+        threading.Thread(target=read_stdin, name="requests", daemon=True).start()
+        stopped = Future()
+
+        def serve():
+            while not requests.empty():
+                cmd = requests.get().get("cmd")
+                if cmd == "status":
+                    say({"topics": node.recorded_topics, "counts": node.message_counts()})
+                elif cmd == "stop":
+                    stopped.set_result(True)
+                    return
+                else:
+                    say({"error": f"unknown cmd {cmd!r}"})
+
+        node.create_timer(0.02, serve)
+        say({"ready": True, "bag": str(node.bag_dir)})
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        try:
+            ex.spin_until_future_complete(stopped)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        node.close()
+        say({"closed": True, "counts": node.message_counts(), "bag": str(node.bag_dir)})
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+# ----------------------------------------------------------------------------- parent
+class RecorderProcess:
+    """Start a recorder child (same environment: same ROS domain and discovery settings)."""
+
+    def __init__(self, output: str, compression: str = "zstd"):
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "biped_controller.nodes.recorder_process", "--output", str(output),
+             "--compression", compression],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
+        self._lines: "queue.Queue[Optional[str]]" = queue.Queue()
+        threading.Thread(target=self._read, name="recorder-replies", daemon=True).start()
+        self.bag_dir: Optional[str] = None
+
+    def _read(self) -> None:
+        for line in self.process.stdout:
+            self._lines.put(line)
+        self._lines.put(None)
+
+    def _reply(self, timeout_s: float) -> dict:
+        try:
+            line = self._lines.get(timeout=timeout_s)
+        except queue.Empty:
+            raise TimeoutError(f"recorder process: no answer in {timeout_s:g} s") from None
+        if line is None:
+            raise RuntimeError(f"recorder process exited (code {self.process.wait()})")
+        return json.loads(line)
+
+    def _request(self, cmd: str, timeout_s: float = 10.0) -> dict:
+        self.process.stdin.write(json.dumps({"cmd": cmd}) + "\n")
+        self.process.stdin.flush()
+        return self._reply(timeout_s)
+
+    def wait_ready(self, timeout_s: float = 60.0) -> str:
+        """Wait for the child's node; returns the bag folder."""
+        self.bag_dir = self._reply(timeout_s)["bag"]
+        return self.bag_dir
+
+    def status(self) -> dict:
+        return self._request("status")
+
+    def wait_subscribed(self, nodes: Iterable, timeout_s: float = 30.0,
+                        skip: Iterable[str] = ("/parameter_events", "/rosout")) -> List[str]:
+        """Wait until the recorder has subscribed to the topic of every publisher of ``nodes``
+        (but ``skip``) and each publisher has matched every subscription its graph knows of, the
+        recorder's among them: nothing they publish from then on is lost. Returns the topics
+        still missing at the timeout (empty: all)."""
+        pubs = [(n, p) for n in nodes for p in n.publishers if p.topic_name not in set(skip)]
+        deadline = time.monotonic() + timeout_s
+        while True:
+            recorded = set(self.status()["topics"])
+            missing = sorted({p.topic_name for n, p in pubs
+                              if p.topic_name not in recorded or not _matched(n, p)})
+            if not missing or time.monotonic() > deadline:
+                return missing
+            time.sleep(0.05)
+
+    def wait_counts(self, expected: Dict[str, int], timeout_s: float = 10.0) -> Dict[str, int]:
+        """Wait until the recorder holds ``expected`` messages per topic; returns its counts."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            counts = self.status()["counts"]
+            if all(counts.get(t, 0) >= n for t, n in expected.items()) or time.monotonic() > deadline:
+                return counts
+            time.sleep(0.05)
+
+    def stop(self, timeout_s: float = 30.0) -> dict:
+        """Finish the bag and end the child; returns its last counts."""
+        try:
+            reply = self._request("stop", timeout_s)
+        finally:
+            self.process.stdin.close()
+            try:
+                self.process.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        return reply
+
+    def kill(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
+
+
+def _matched(node, pub) -> bool:
+    subscribers = [i.node_name for i in node.get_subscriptions_info_by_topic(pub.topic_name)]
+    return "recorder" in subscribers and pub.get_subscription_count() >= len(subscribers)
+
+
+if __name__ == "__main__":
+    raise SystemExit(_child())
