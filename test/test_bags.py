@@ -419,7 +419,9 @@ def test_sigint_and_sigterm_finalise_and_sigkill_is_recoverable(ros_env, tmp_pat
     from rosbags.highlevel import AnyReader
     from std_msgs.msg import String
 
-    from biped_controller.bags.recover import recover
+    from mcap.records import Message
+
+    from biped_controller.bags.recover import recover, scan
     from biped_planner.nodes.runtime import RELIABLE
 
     n_msgs = 300
@@ -445,7 +447,18 @@ def test_sigint_and_sigterm_finalise_and_sigkill_is_recoverable(ros_env, tmp_pat
         for i in range(n_msgs):
             pub.publish(String(data=f"hello {i}"))
             time.sleep(0.002)
-        time.sleep(1.0)                                   # received, and flushed (0.2 s)
+        # wait until each recorder has received and flushed (every 0.2 s) all of them: read
+        # its file as it grows (what a recovery would save), so no signal races a delivery
+        files = {name: tmp_path / name / f"{name}_0.mcap" for name in procs}
+
+        def flushed(path):
+            if not path.exists():
+                return 0
+            return sum(1 for r in scan(path)["records"] if isinstance(r, Message))
+        t0 = time.monotonic()
+        while any(flushed(f) < n_msgs for f in files.values()) and time.monotonic() - t0 < 60:
+            time.sleep(0.1)
+        assert {name: flushed(f) for name, f in files.items()} == {name: n_msgs for name in procs}
         procs["interrupted"].send_signal(signal.SIGINT)
         procs["terminated"].send_signal(signal.SIGTERM)
         procs["killed"].kill()                            # SIGKILL: no chance to finish
