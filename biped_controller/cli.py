@@ -334,7 +334,7 @@ def main(argv=None) -> int:
     except UsageError as exc:
         sys.stderr.write(f"biped {args.command}: error: {exc}\n")
         return EXIT_BAD_INPUT
-    except ValueError as exc:  # ParamsError and friends name their field
+    except (ValueError, FileExistsError) as exc:  # ParamsError and friends name their field
         sys.stderr.write(f"biped {args.command}: error: {exc}\n")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

@@ -60,11 +60,12 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     bag_dir = None
     try:
         if cfg.bag_dir is not None:
-            from .bags.writer import default_bag_name
+            from .bags.writer import check_new_bag_folder, default_bag_name
             from .nodes.recorder_process import RecorderProcess
 
+            bag = check_new_bag_folder(cfg.bag_dir or Path("runs") / default_bag_name())  # fail early
             # its own process (started first: it imports rclpy while we build the nodes)
-            recorder = RecorderProcess(cfg.bag_dir or str(Path("runs") / default_bag_name()))
+            recorder = RecorderProcess(str(bag))
         planner = PlannerNode(context=context, parameter_overrides=sim + [
             Parameter("stride_m", value=float(cfg.stride_m)), Parameter("period_s", value=float(cfg.period_s)),
             Parameter("plan_at_startup", value=recorder is None)])

@@ -556,3 +556,20 @@ def test_recorder_process_protocol_and_the_parent_going_away(ros_env, tmp_path):
         talk = [c.id for c in summary.channels.values() if c.topic == "/talk"]
         assert summary.statistics.channel_message_counts[talk[0]] == 200, name
         assert (tmp_path / name / "metadata.yaml").exists()
+
+
+def test_a_bag_folder_in_use_is_a_clear_error_not_a_traceback(ros_env, tmp_path):
+    from biped_controller.nodes.recorder_process import RecorderProcess
+
+    used = tmp_path / "used"
+    used.mkdir()
+    (used / "keep.txt").write_text("not a bag")
+    child = RecorderProcess(str(used))
+    with pytest.raises(ValueError, match="exists and is not empty"):
+        child.wait_ready()
+    assert child.process.returncode == 2
+    r = subprocess.run([sys.executable, "-m", "biped_controller.cli", "demo", "--steps", "1", "--bag", str(used)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert "bag folder exists and is not empty" in r.stderr
+    assert (used / "keep.txt").read_text() == "not a bag"                 # nothing lost

@@ -152,6 +152,14 @@ def default_bag_name() -> str:
     return time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
 
 
+def check_new_bag_folder(bag_dir) -> Path:
+    """The folder a new bag may go to: absent, or an empty folder (else FileExistsError)."""
+    path = Path(bag_dir)
+    if path.exists() and (not path.is_dir() or any(path.iterdir())):
+        raise FileExistsError(f"bag folder exists and is not empty: {path}")
+    return path
+
+
 class BagWriter:
     """Writes one rosbag2 MCAP bag. Thread-safe; :meth:`write` is the per-message hot path.
 
@@ -164,9 +172,7 @@ class BagWriter:
                  ros_distro: str = ROS_DISTRO):
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression: expected one of zstd, lz4, none; got {compression!r}")
-        self.bag_dir = Path(bag_dir)
-        if self.bag_dir.exists() and (not self.bag_dir.is_dir() or any(self.bag_dir.iterdir())):
-            raise FileExistsError(f"bag folder exists and is not empty: {self.bag_dir}")
+        self.bag_dir = check_new_bag_folder(bag_dir)
         self.bag_dir.mkdir(parents=True, exist_ok=True)
         self.compression = compression or "none"
         self.mcap_path = self.bag_dir / f"{file_stem or self.bag_dir.name}_0.mcap"

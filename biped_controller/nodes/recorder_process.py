@@ -8,6 +8,8 @@ Protocol: one JSON object per line. The child writes ``{"ready": true, "bag": DI
 node is up; then answers each request line of the parent:
   ``{"cmd": "status"}`` -> ``{"topics": [recorded topics], "counts": {topic: messages}}``
   ``{"cmd": "stop"}``   -> finishes the bag -> ``{"closed": true, "counts": {...}, "bag": DIR}``
+If the node cannot start (the bag folder exists, a bad parameter) the first line is
+``{"error": why}`` and the child exits with 2.
 End of stdin (the parent died) stops it as ``stop`` does; so do SIGINT and SIGTERM (the node's
 shutdown hook finishes the bag). Logging goes to stderr.
 """
@@ -46,9 +48,13 @@ def _child(argv: Optional[List[str]] = None) -> int:
     rclpy.init(args=[])
     node = None
     try:
-        node = RecorderNode(parameter_overrides=[
-            Parameter("output", value=a.output), Parameter("compression", value=a.compression),
-            Parameter("discovery_period_s", value=float(a.discovery_period))])
+        try:
+            node = RecorderNode(parameter_overrides=[
+                Parameter("output", value=a.output), Parameter("compression", value=a.compression),
+                Parameter("discovery_period_s", value=float(a.discovery_period))])
+        except (OSError, ValueError) as exc:              # bad output or parameters: say why
+            say({"error": str(exc)})
+            return 2
         requests: "queue.Queue[dict]" = queue.Queue()
 
         def read_stdin():
@@ -126,8 +132,12 @@ class RecorderProcess:
         return self._reply(timeout_s)
 
     def wait_ready(self, timeout_s: float = 60.0) -> str:
-        """Wait for the child's node; returns the bag folder."""
-        self.bag_dir = self._reply(timeout_s)["bag"]
+        """Wait for the child's node; returns the bag folder (ValueError: why it did not start)."""
+        reply = self._reply(timeout_s)
+        if "error" in reply:
+            self.process.wait(timeout=10)
+            raise ValueError(f"recorder: {reply['error']}")
+        self.bag_dir = reply["bag"]
         return self.bag_dir
 
     def status(self) -> dict:
