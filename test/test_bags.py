@@ -393,6 +393,8 @@ def test_player_rate_start_offset_loop_and_clock(live_bag):
     assert clock == sorted({t for t, _topic in wanted})                # bag times, once each
     due = [100.0 + (t - player.bag_start_ns - int(offset_s * 1e9)) / 1e9 / 4.0 for t, _topic in wanted]
     np.testing.assert_allclose([w for w, _topic in out], due, rtol=0, atol=1e-9)   # 4x faster
+    at_s = (wanted[-1][0] - player.bag_start_ns) / 1e9
+    assert player.progress().startswith(f"played {at_s:.1f} s of ") and f"{len(wanted)} messages" in player.progress()
     # loop: plays again until stopped
     looper = Player(live_bag["mcap"], rate=20.0, loop=True, topics=["/biped/gait_plan"])
     seen = []

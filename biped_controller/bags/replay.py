@@ -129,6 +129,7 @@ class Player:
         # system time (ns) of each loop's schedule origin: a message of log time t is due at
         # origin + (t - bag start - start offset) / rate; lets a reader measure the lateness
         self.origins_ns: List[int] = []
+        self.position_ns: Optional[int] = None          # log time of the last message played
         with open(self.path, "rb") as f:
             stats = make_reader(f).get_summary().statistics
         self.bag_start_ns = int(stats.message_start_time) if stats and stats.message_count else 0
@@ -136,6 +137,14 @@ class Player:
 
     def stop(self) -> None:
         self.stop_event.set()
+
+    def progress(self) -> str:
+        """One line: how far into the bag the playback is."""
+        total_s = (self.bag_end_ns - self.bag_start_ns) / 1e9
+        at_s = 0.0 if self.position_ns is None else (self.position_ns - self.bag_start_ns) / 1e9
+        loop = f", loop {self.loops_done + 1}" if self.loop else ""
+        return (f"played {at_s:.1f} s of {total_s:.1f} s ({100.0 * at_s / total_s if total_s > 0 else 100.0:.0f} %)"
+                f"{loop}, {sum(self.published.values())} messages")
 
     def _wait_until(self, target: float, now: Callable[[], float],
                     sleep: Callable[[float], bool]) -> bool:
@@ -170,6 +179,7 @@ class Player:
                     publish_clock(t)
                     last_clock = t
                 publish(topic, data)
+                self.position_ns = t
                 self.published[topic] += 1
                 n += 1
             self.loops_done += 1

@@ -20,6 +20,7 @@ Parameters
                         subscribers before playing (default 0: don't wait)
   wait_timeout_s        default 10
   queue_depth           depth of the volatile publishers (default 1000)
+  progress_period_s     log how far it is every this many seconds (wall; default 5, 0: never)
 """
 from __future__ import annotations
 
@@ -62,6 +63,9 @@ class ReplayNode(Node):
         self._wait_subs = int(dp("wait_for_subscribers", 0))
         self._wait_timeout_s = float(dp("wait_timeout_s", 10.0))
         depth = int(dp("queue_depth", 1000))
+        progress_period_s = float(dp("progress_period_s", 5.0))
+        if progress_period_s > 0:
+            self.create_timer(progress_period_s, self._log_progress, clock=rclpy.clock.Clock())
 
         self.publishers_by_topic = {}
         for topic in self.player.play_topics:
@@ -114,6 +118,10 @@ class ReplayNode(Node):
             self.get_logger().error(f"replay failed: {exc}")
         finally:
             self.done.set()
+
+    def _log_progress(self) -> None:
+        if self.started_at is not None and not self.done.is_set():
+            self.get_logger().info(self.player.progress())
 
     def stop(self) -> None:
         self.player.stop()
