@@ -780,7 +780,10 @@ class _Context:
         legs = [self.chain["leg"][i] for i in idx]
         frames = np.unique(np.searchsorted(t, np.arange(t[0], t[-1] + 1e-9, self.frame_period_s)))
         frames = frames[frames < len(t)]
-        fig, axes = _figure(1, 1, (12, 3.8))
+        # sized by the walk (equal axes): a short walk gets a narrow figure, not white margins
+        span_x = float(np.ptp(P[0, frames])) + 0.2
+        span_z = max(float(np.max(P[1, frames])), 0.3) + 0.05
+        fig, axes = _figure(1, 1, (float(np.clip(1.5 + 3.0 * span_x / span_z, 6.0, 16.0)), 4.2))
         ax = axes[0]
         color = {"left": "C0", "right": "C3"}
         other = {"left": "right", "right": "left"}
@@ -798,8 +801,8 @@ class _Context:
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("z (m)")
-        ax.set_title(f"Actual walk from {T_JOINTS} + {T_CONTACT}: a frame every {self.frame_period_s:g} s "
-                     f"(left leg blue, right leg red, torso black; later = darker)")
+        ax.set_title(f"Actual walk from {T_JOINTS} + {T_CONTACT}: a frame every {self.frame_period_s:g} s\n"
+                     f"(left leg blue, right leg red, torso black; later = darker)", fontsize=10)
         return _save(fig, path)
 
     def fig_paths(self, path):
