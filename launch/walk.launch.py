@@ -2,15 +2,22 @@
 
     ros2 launch biped_locomotion walk.launch.py [stride_m:=0.2] [period_s:=0.6] [mode:=phase-ct]
                                                 [mass_scale:=1.0] [push_ns:=0.0] [push_time_s:=-1.0]
+                                                [record:=true] [bag:=DIR]
 
 The plant runs in lockstep with the controller (deterministic); the planner plans the default
-gait (or the given stride and period) at start-up, and the plant starts from that plan.
-On this machine (no launch package), `biped demo` runs the same nodes in one process.
+gait (or the given stride and period) at start-up, and the plant starts from that plan. With
+record (default) recorder_node writes every topic to the bag folder ``bag`` (default
+rosbag2_<date>-<time> in the working directory). Unlike `biped demo`, launch cannot hold the
+planner until the recorder listens: the latched plan is always in the bag, the planner's first
+(volatile) /biped/gait_response may not be. On this machine (no launch package), `biped demo`
+runs the same nodes in one process and the recorder in a second.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 
 
 def generate_launch_description():
@@ -20,7 +27,9 @@ def generate_launch_description():
             DeclareLaunchArgument("mode", default_value="phase-ct"),
             DeclareLaunchArgument("mass_scale", default_value="1.0"),
             DeclareLaunchArgument("push_ns", default_value="0.0"),
-            DeclareLaunchArgument("push_time_s", default_value="-1.0")]
+            DeclareLaunchArgument("push_time_s", default_value="-1.0"),
+            DeclareLaunchArgument("record", default_value="true"),
+            DeclareLaunchArgument("bag", default_value="")]
     factors = PythonExpression(["[float(", arg("mass_scale"), ")] * 5"])
     return LaunchDescription(args + [
         Node(package="biped_locomotion", executable="planner_node", name="planner", output="screen",
@@ -30,4 +39,7 @@ def generate_launch_description():
         Node(package="biped_locomotion", executable="plant_node", name="plant", output="screen",
              parameters=[{"mass_factors": factors, "inertia_factors": factors,
                           "push_impulse_ns": arg("push_ns"), "push_time_s": arg("push_time_s")}]),
+        Node(package="biped_locomotion", executable="recorder_node", name="recorder", output="screen",
+             parameters=[{"output": ParameterValue(arg("bag"), value_type=str)}],  # "" stays a string
+             condition=IfCondition(arg("record"))),
     ])
