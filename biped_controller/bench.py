@@ -1,7 +1,11 @@
 """``biped bench loop``: real-time factor of the lockstep loop at 1 kHz control, over ROS (the
-one-process demo: three nodes, one executor, topics) and without ROS (the same plant and
+one-process demo: three nodes, one executor, topics; and the same with the recorder child
+recording every topic) and without ROS (the same plant and
 controller cores in one Python loop), and the controller's callback latency."""
 from __future__ import annotations
+
+import tempfile
+from pathlib import Path
 
 
 
@@ -16,15 +20,20 @@ def bench_loop(steps: int = 10, out=print) -> dict:
     run_loop(plan, 1)                                   # compile / warm the cores first
     bare = run_loop(plan, steps)
     ros = run_demo(DemoConfig(steps=steps, eigenvalue=False, bag_dir=None), progress=lambda line: None)
+    with tempfile.TemporaryDirectory(prefix="biped-bench-loop-") as tmp:    # the same, recorded
+        recorded = run_demo(DemoConfig(steps=steps, eigenvalue=False, bag_dir=str(Path(tmp) / "bag"),
+                                       analyze=False), progress=lambda line: None)
     lat = ros["controller_latency_s"]
     result = {"steps": steps, "control_rate_hz": 1000.0,
               "ros_real_time_factor": ros["real_time_factor"],
+              "ros_recorded_real_time_factor": recorded["real_time_factor"],
               "bare_real_time_factor": bare.sim_time_s / bare.wall_time_s,
               "controller_callback_p50_us": 1e6 * lat["p50"], "controller_callback_p99_us": 1e6 * lat["p99"],
               "messages_per_tick": {k: v / max(ros["sim_time_s"] * 1000.0, 1) for k, v in
                                     ros["messages_per_topic"].items()}}
     out(f"Closed loop, lockstep, 1 kHz control, {steps} steps of the default gait:")
     out(f"  over ROS (3 nodes, one process, EventsExecutor): {result['ros_real_time_factor']:.2f}x real time")
+    out(f"  over ROS, every topic recorded (recorder child): {result['ros_recorded_real_time_factor']:.2f}x real time")
     out(f"  without ROS (same cores, one loop):             {result['bare_real_time_factor']:.2f}x real time")
     out(f"  controller callback: p50 {result['controller_callback_p50_us']:.0f} us, "
         f"p99 {result['controller_callback_p99_us']:.0f} us")
