@@ -139,3 +139,19 @@ def test_demo_push_at_mid_step_then_ten_more_steps(domain, impulse_ns):
     assert r["config"]["push_time_s"] == pytest.approx(push_time)
     assert r["steps_walked"] == 16 and not r["fell"], r["fall_reason"]
     assert sum(t > push_time for t in r["step_times_s"]) >= 10
+
+
+def test_bench_loop_prints_its_figures(domain):
+    """`biped bench loop`'s contract: real-time factors over ROS (bare and recorded), without
+    ROS, and the controller's callback latency (the values are benchmark figures)."""
+    from biped_controller.bench import bench_loop
+
+    lines = []
+    r = bench_loop(steps=2, out=lines.append)
+    text = "\n".join(lines)
+    for key in ("ros_real_time_factor", "ros_recorded_real_time_factor", "bare_real_time_factor",
+                "controller_callback_p50_us", "controller_callback_p99_us"):
+        assert np.isfinite(r[key]) and r[key] > 0, key
+        assert f"{r[key]:.2f}x" in text or f"{r[key]:.0f} us" in text, key
+    assert r["controller_callback_p99_us"] >= r["controller_callback_p50_us"]
+    assert r["messages_per_tick"]["/joint_states"] == pytest.approx(1.0, abs=0.01)  # one state per 1 ms tick
