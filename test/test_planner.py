@@ -175,3 +175,25 @@ def test_swing_path_lands_moving_down_at_the_requested_speed():
     assert z.min() >= -1e-15 and z.max() == pytest.approx(0.04, abs=1e-6)
     assert zd[-1] == pytest.approx(-0.05) and xd[0] == xd[-1] == 0 and zd[0] == 0
     assert x[0] == pytest.approx(-0.2) and x[-1] == pytest.approx(0.2)
+
+
+def test_bench_planner_prints_the_three_methods_side_by_side():
+    """`biped bench planner`'s contract: cold and warm times and iterations of fourier-sqp,
+    fourier-ipopt and the collocations, their ratios and the cost gap (times are benchmark
+    figures; what is asserted here is what they are figures of)."""
+    from biped_planner.bench import bench_planner
+
+    lines = []
+    r = bench_planner(repeats=1, out=lines.append)
+    text = "\n".join(lines)
+    for method in ("fourier-sqp", "fourier-ipopt", "collocation", "collocation-path"):
+        assert r[method]["success"], method
+        assert r[method]["cold_ms"] > 0 and r[method]["warm_ms"] > 0
+        assert any(line.startswith(method) for line in lines), method
+    assert r["fourier-ipopt"]["cost"] == pytest.approx(r["fourier-sqp"]["cost"], rel=1e-5)   # same optimum
+    assert r["collocation"]["cost"] <= r["fourier-sqp"]["cost"] * (1 + 1e-3)                 # a lower bound
+    for key in ("collocation", "collocation-path"):
+        gap = (r["fourier-sqp"]["cost"] - r[key]["cost"]) / r[key]["cost"]
+        assert r[f"cost_gap_{key}"] == pytest.approx(gap)
+        assert f"{100 * gap:+.2f} %" in text
+        assert f"{r[f'ratio_{key}_over_sqp_cold']:.1f}x the fourier-sqp cold time" in text
