@@ -575,3 +575,15 @@ def test_a_bag_folder_in_use_is_a_clear_error_not_a_traceback(ros_env, tmp_path)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert "bag folder exists and is not empty" in r.stderr
     assert (used / "keep.txt").read_text() == "not a bag"                 # nothing lost
+
+
+def test_bench_replay_prints_lateness_and_loss(live_bag, ros_env):
+    from biped_controller.bags.replay_timing import UNCOMPARABLE, bench_replay
+
+    lines = []
+    r = bench_replay(live_bag["bag"], repeats=1, domain_id=ros_env, print_fn=lines.append)
+    run = r["runs"][0]
+    expected = sum(n for t, n in live_bag["recorder_counts"].items() if t not in UNCOMPARABLE)
+    assert run["lost"] == {} and run["messages"] == expected
+    assert run["min_ms"] > -2.0 and run["min_ms"] <= run["median_ms"] <= run["p99_ms"] <= run["max_ms"]
+    assert f"median {run['median_ms']:.2f} ms" in lines[-1] and "lost 0" in lines[-1]
