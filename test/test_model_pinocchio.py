@@ -101,3 +101,31 @@ def test_centre_of_mass_and_energy_match_pinocchio(pin_model):
         ke, pe = np.asarray(m.energy(q, qd)).ravel()
         assert ke == pytest.approx(kinetic, abs=1e-10)
         assert pe == pytest.approx(potential, abs=1e-10)
+
+
+def test_heel_strike_map_matches_pinocchio_impulse_dynamics(pin_model_ext):
+    """The impact map (plastic strike of the swing foot, the old stance foot free, joint
+    impulses du) against pinocchio.impulseDynamics on the extended model: the post-impact
+    velocities and the ground impulse. du enters as a pre-impact momentum change M dv = B du."""
+    model, data = pin_model_ext, pin_model_ext.createData()
+    m = default_model()
+    foot = model.getFrameId("swing_foot")
+    B = np.zeros((7, 4))
+    B[3:7, :] = np.eye(4)                      # du acts on knee, hip, swing hip, swing knee
+    for k in range(20):
+        q, qd, _ = random_state()
+        du = np.zeros(4) if k < 10 else RNG.uniform(-2.0, 2.0, 4)
+        qe = np.concatenate([[0.0, 0.0], q])
+        ve = np.concatenate([[0.0, 0.0], qd])    # the stance foot pinned before the strike
+        pin.computeJointJacobians(model, data, qe)
+        pin.framesForwardKinematics(model, data, qe)
+        J = pin.getFrameJacobian(model, data, foot, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[[0, 2], :]
+        M = pin.crba(model, data, qe)
+        M = np.triu(M) + np.triu(M, 1).T
+        v_before = ve + np.linalg.solve(M, B @ du)
+        v_after = pin.impulseDynamics(model, data, qe, v_before, J, 0.0, 0.0).copy()
+        ours = m.impact(q, qd, du)
+        assert np.linalg.norm(data.impulse_c) > 1e-3 and np.linalg.norm(v_after - v_before) > 1e-3
+        np.testing.assert_allclose(ours.qde_plus, v_after, atol=1e-9)
+        np.testing.assert_allclose(ours.ground_impulse, data.impulse_c, atol=1e-9)
+        np.testing.assert_allclose(J @ v_after, 0.0, atol=1e-9)          # the new stance foot at rest
