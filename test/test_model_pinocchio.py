@@ -106,7 +106,8 @@ def test_centre_of_mass_and_energy_match_pinocchio(pin_model):
 def test_heel_strike_map_matches_pinocchio_impulse_dynamics(pin_model_ext):
     """The impact map (plastic strike of the swing foot, the old stance foot free, joint
     impulses du) against pinocchio.impulseDynamics on the extended model: the post-impact
-    velocities and the ground impulse. du enters as a pre-impact momentum change M dv = B du."""
+    velocities and the ground impulse; and the double impact (the old stance foot also stopped
+    vertically). du enters as a pre-impact momentum change M dv = B du."""
     model, data = pin_model_ext, pin_model_ext.createData()
     m = default_model()
     foot = model.getFrameId("swing_foot")
@@ -129,3 +130,10 @@ def test_heel_strike_map_matches_pinocchio_impulse_dynamics(pin_model_ext):
         np.testing.assert_allclose(ours.qde_plus, v_after, atol=1e-9)
         np.testing.assert_allclose(ours.ground_impulse, data.impulse_c, atol=1e-9)
         np.testing.assert_allclose(J @ v_after, 0.0, atol=1e-9)          # the new stance foot at rest
+        # double impact: the old stance foot (the base point) also takes a normal impulse
+        J2 = np.vstack([J, np.eye(7)[1]])
+        v2 = pin.impulseDynamics(model, data, qe, v_before, J2, 0.0, 0.0).copy()
+        _qp, _qdp, lam2, normal2, qde2 = (np.asarray(x, float).ravel()
+                                           for x in m.impact_map_double(q, qd, du))
+        np.testing.assert_allclose(qde2, v2, atol=1e-9)
+        np.testing.assert_allclose(np.concatenate([lam2, normal2]), data.impulse_c, atol=1e-9)
