@@ -137,3 +137,20 @@ def test_heel_strike_map_matches_pinocchio_impulse_dynamics(pin_model_ext):
                                            for x in m.impact_map_double(q, qd, du))
         np.testing.assert_allclose(qde2, v2, atol=1e-9)
         np.testing.assert_allclose(np.concatenate([lam2, normal2]), data.impulse_c, atol=1e-9)
+
+
+def test_ground_reaction_matches_the_base_forces_of_pinocchio_rnea(pin_model_ext):
+    """The force of the ground on the stance foot (the contact and friction checks of the
+    planner and the plant) is what the extended model's base joints must exert with the
+    foot held still: rows x, z of Pinocchio's RNEA with zero base velocity and acceleration."""
+    model, data = pin_model_ext, pin_model_ext.createData()
+    m = default_model()
+    for _ in range(20):
+        q, qd, qdd = random_state()
+        qe = np.concatenate([RNG.uniform(-1, 1, 2), q])
+        tau = pin.rnea(model, data, qe, np.concatenate([[0.0, 0.0], qd]), np.concatenate([[0.0, 0.0], qdd]))
+        np.testing.assert_allclose(np.asarray(m.ground_reaction(q, qd, qdd)).ravel(), tau[:2], atol=1e-9)
+    # at rest the ground carries the weight
+    q, _, _ = random_state()
+    static = np.asarray(m.ground_reaction(q, np.zeros(5), np.zeros(5))).ravel()
+    np.testing.assert_allclose(static, [0.0, m.total_mass * 9.81], atol=1e-9)
