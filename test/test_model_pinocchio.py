@@ -154,3 +154,16 @@ def test_ground_reaction_matches_the_base_forces_of_pinocchio_rnea(pin_model_ext
     q, _, _ = random_state()
     static = np.asarray(m.ground_reaction(q, np.zeros(5), np.zeros(5))).ravel()
     np.testing.assert_allclose(static, [0.0, m.total_mass * 9.81], atol=1e-9)
+
+
+def test_angular_momentum_about_a_point_matches_pinocchio(pin_model_ext):
+    """The quantity the impact tests conserve, from Pinocchio's centroidal momentum moved to the
+    point: L_p = L_com + ((c - p) x m v_c), the y component (the joints' axis)."""
+    model, data = pin_model_ext, pin_model_ext.createData()
+    m = default_model()
+    for _ in range(20):
+        qe, ve, p = RNG.uniform(-1, 1, 7), RNG.uniform(-3, 3, 7), RNG.uniform(-1, 1, 2)
+        h = pin.computeCentroidalMomentum(model, data, qe, ve)
+        r = data.com[0] - np.array([p[0], 0.0, p[1]])
+        expected = h.angular[1] + np.cross(r, data.mass[0] * data.vcom[0])[1]
+        assert float(m.angular_momentum(qe, ve, p)) == pytest.approx(expected, abs=1e-10)
