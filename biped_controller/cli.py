@@ -204,6 +204,8 @@ def _cmd_demo(args) -> int:
     if args.json:
         write_json(result, args.json)
         sys.stdout.write(f"wrote {args.json}\n")
+    if result.get("interrupted"):
+        return 130                                 # Ctrl-C: what was walked is reported, the bag finished
     return 0 if not result["fell"] and result["steps_walked"] >= args.steps else 1
 
 

@@ -13,6 +13,8 @@ from __future__ import annotations
 import collections
 import json
 import os
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,8 +45,10 @@ class DemoConfig:
 def run_demo(cfg: DemoConfig, progress=print) -> dict:
     import rclpy
     from biped_msgs.msg import GaitRequest
+    from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
 
     from biped_planner.nodes.planner_node import PlannerNode
     from biped_planner.nodes.runtime import RELIABLE, counted_publisher
@@ -54,7 +58,21 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
 
     push_time = cfg.push_time_s if cfg.push_time_s is not None else 4.5 * cfg.period_s
     context = rclpy.Context()
-    rclpy.init(context=context, args=[])
+    # Ctrl-C ends the walk between control ticks (a flag the loop checks): rclpy's own handler
+    # raised KeyboardInterrupt inside the executor's C++ callbacks, which came out as an
+    # unrelated RuntimeError. A second Ctrl-C interrupts as usual.
+    stop_requested = threading.Event()
+    previous_handler = None
+    if threading.current_thread() is threading.main_thread():
+        previous_handler = signal.getsignal(signal.SIGINT)
+        if previous_handler is None:                  # installed outside Python (rclpy's)
+            previous_handler = signal.default_int_handler
+
+        def on_sigint(_signum, _frame):
+            stop_requested.set()
+            signal.signal(signal.SIGINT, previous_handler)
+        signal.signal(signal.SIGINT, on_sigint)
+    rclpy.init(context=context, args=[], signal_handler_options=SignalHandlerOptions.NO)
     sim = [Parameter("use_sim_time", value=True)]
     recorder = None
     bag_dir = None
@@ -97,32 +115,39 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         wall0 = time.perf_counter()
         sim_wall0 = None
         last_step, replanned = -1, False
-        while rclpy.ok(context=context):
-            executor.spin_once(timeout_sec=0.05)
-            if plant.started and sim_wall0 is None:
-                sim_wall0 = time.perf_counter()
-            p = plant.plant
-            if p.step_index != last_step and plant.started:
-                last_step = p.step_index
-                if last_step > 0:
-                    progress(f"step {last_step:3d}  t = {p.t:6.3f} s  stance {p.stance_leg:<5}  "
-                             f"x = {p.stance_foot_x:6.3f} m  plan S = {controller.controller.plan.spec.stride_m} m")
-                if cfg.replan_stride_m and last_step == cfg.replan_at_step and not replanned:
-                    req = GaitRequest(stride_m=float(cfg.replan_stride_m), period_s=float(cfg.period_s),
-                                      request_id=f"replan-S{cfg.replan_stride_m}")
-                    request_pub.publish(req)
-                    replanned = True
-                    progress(f"step {last_step:3d}: published GaitRequest stride {cfg.replan_stride_m} m")
-            if p.fallen or p.step_index >= cfg.steps:
-                # let the last state's answer (and anything in flight) be processed, so that a
-                # run of separate processes with the same max_steps sees exactly the same
-                t_drain = time.perf_counter()
-                while time.perf_counter() - t_drain < 0.3:
-                    executor.spin_once(timeout_sec=0.05)
-                break
-            if time.perf_counter() - wall0 > cfg.wall_timeout_s:
-                progress("demo: wall-clock timeout")
-                break
+        interrupted = False
+        try:
+            while rclpy.ok(context=context) and not stop_requested.is_set():
+                executor.spin_once(timeout_sec=0.05)
+                if plant.started and sim_wall0 is None:
+                    sim_wall0 = time.perf_counter()
+                p = plant.plant
+                if p.step_index != last_step and plant.started:
+                    last_step = p.step_index
+                    if last_step > 0:
+                        progress(f"step {last_step:3d}  t = {p.t:6.3f} s  stance {p.stance_leg:<5}  "
+                                 f"x = {p.stance_foot_x:6.3f} m  plan S = {controller.controller.plan.spec.stride_m} m")
+                    if cfg.replan_stride_m and last_step == cfg.replan_at_step and not replanned:
+                        req = GaitRequest(stride_m=float(cfg.replan_stride_m), period_s=float(cfg.period_s),
+                                          request_id=f"replan-S{cfg.replan_stride_m}")
+                        request_pub.publish(req)
+                        replanned = True
+                        progress(f"step {last_step:3d}: published GaitRequest stride {cfg.replan_stride_m} m")
+                if p.fallen or p.step_index >= cfg.steps:
+                    # let the last state's answer (and anything in flight) be processed, so that a
+                    # run of separate processes with the same max_steps sees exactly the same
+                    t_drain = time.perf_counter()
+                    while time.perf_counter() - t_drain < 0.3:
+                        executor.spin_once(timeout_sec=0.05)
+                    break
+                if time.perf_counter() - wall0 > cfg.wall_timeout_s:
+                    progress("demo: wall-clock timeout")
+                    break
+        except (KeyboardInterrupt, ExternalShutdownException):
+            interrupted = True
+        interrupted = interrupted or stop_requested.is_set() or not rclpy.ok(context=context)
+        if interrupted:
+            progress(f"demo: interrupted at step {plant.plant.step_index}")
         wall = time.perf_counter() - (sim_wall0 or wall0)
         p = plant.plant
         errors = np.array(controller.errors) if controller.errors else np.zeros((0, 4))
@@ -145,6 +170,11 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
                        "push_time_s": push_time if cfg.push_ns else None, "mode": cfg.mode},
         }
         plan = controller.controller.plan if controller.controller else None
+        result["interrupted"] = interrupted
+        if recorder is not None and interrupted:      # finish the bag now, no waiting
+            recorder.interrupt()
+            result["bag"] = str(bag_dir)
+            recorder = None
         if recorder is not None:
             # the bag is complete once it holds what the nodes sent (bounded wait)
             counts = recorder.wait_counts(result["messages_per_topic"])
@@ -160,9 +190,14 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
             executor.remove_node(n)
             n.destroy_node()
     finally:
-        if recorder is not None:            # an error on the way: do not leave it running
-            recorder.kill()
-        rclpy.shutdown(context=context)
+        if recorder is not None:            # an error or Ctrl-C on the way: finish the bag
+            recorder.interrupt()
+        if context.ok():
+            rclpy.shutdown(context=context)
+        if previous_handler is not None and not stop_requested.is_set():
+            signal.signal(signal.SIGINT, previous_handler)
+    if result["interrupted"]:
+        return result                   # Ctrl-C: no analysis, no eigenvalue
     if "bag" in result and cfg.analyze:
         from .analysis import analyze_bag
 

@@ -521,8 +521,8 @@ def test_bench_recorder_prints_its_figures_and_loses_nothing_at_1khz(ros_env, ca
 
 
 def test_recorder_process_protocol_and_the_parent_going_away(ros_env, tmp_path):
-    """The demo's recorder child: it waits for matching, reports counts, finishes on stop and
-    also when its parent goes away (end of stdin)."""
+    """The demo's recorder child: it waits for matching, reports counts, finishes its bag on
+    stop, when its parent goes away (end of stdin) and on SIGINT (the demo's error path)."""
     import rclpy
     from mcap.reader import make_reader
     from std_msgs.msg import String
@@ -530,34 +530,37 @@ def test_recorder_process_protocol_and_the_parent_going_away(ros_env, tmp_path):
     from biped_controller.nodes.recorder_process import RecorderProcess
     from biped_planner.nodes.runtime import RELIABLE
 
-    first, orphan = RecorderProcess(str(tmp_path / "first")), RecorderProcess(str(tmp_path / "orphan"))
+    names = ("first", "orphan", "interrupted")
+    children = {name: RecorderProcess(str(tmp_path / name)) for name in names}
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=[], domain_id=ros_env)
     try:
         node = rclpy.create_node("talker", context=ctx)
         pub = node.create_publisher(String, "/talk", RELIABLE)
-        assert first.wait_ready() == str(tmp_path / "first")
-        orphan.wait_ready()
-        assert first.wait_subscribed([node]) == [] and orphan.wait_subscribed([node]) == []
-        assert pub.get_subscription_count() == 2          # both matched: nothing below is lost
+        for name, child in children.items():
+            assert child.wait_ready() == str(tmp_path / name)
+            assert child.wait_subscribed([node]) == []
+        assert pub.get_subscription_count() == 3          # all matched: nothing below is lost
         for i in range(200):
             pub.publish(String(data=f"m{i}"))
-        assert first.wait_counts({"/talk": 200})["/talk"] == 200
+        for child in children.values():
+            assert child.wait_counts({"/talk": 200})["/talk"] == 200
+        first = children["first"]
         assert first.stop()["counts"]["/talk"] == 200 and first.process.returncode == 0
-        orphan.wait_counts({"/talk": 200})
-        orphan.process.stdin.close()                        # as if the demo died
-        assert orphan.process.wait(timeout=30) == 0
+        children["orphan"].process.stdin.close()            # as if the demo died
+        assert children["orphan"].process.wait(timeout=30) == 0
+        assert children["interrupted"].interrupt() == 0      # SIGINT: finished, not killed
         node.destroy_node()
     finally:
-        first.kill()
-        orphan.kill()
+        for child in children.values():
+            child.interrupt()
         rclpy.shutdown(context=ctx)
-    for name in ("first", "orphan"):
+    for name in names:
+        assert (tmp_path / name / "metadata.yaml").exists(), name
         with open(tmp_path / name / f"{name}_0.mcap", "rb") as f:
             summary = make_reader(f, validate_crcs=True).get_summary()
         talk = [c.id for c in summary.channels.values() if c.topic == "/talk"]
         assert summary.statistics.channel_message_counts[talk[0]] == 200, name
-        assert (tmp_path / name / "metadata.yaml").exists()
 
 
 def test_a_bag_folder_in_use_is_a_clear_error_not_a_traceback(ros_env, tmp_path):

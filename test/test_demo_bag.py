@@ -87,3 +87,41 @@ def test_biped_bag_recover_on_a_truncated_demo_bag(demo_run, tmp_path):
     assert 0 < saved < total
     with AnyReader([bag]) as reader:                            # the recovered bag is finished
         assert sum(1 for _ in reader.messages()) == saved
+
+
+def test_ctrl_c_mid_walk_finishes_the_bag(tmp_path):
+    """Ctrl-C in a terminal (SIGINT to the whole process group: the demo and its recorder child)
+    mid-walk: exit 130, what was walked reported, the bag finished, no process left."""
+    import signal
+    import subprocess
+    import sys
+
+    from mcap.reader import make_reader
+
+    bag = tmp_path / "interrupted"
+    p = subprocess.Popen([sys.executable, "-m", "biped_controller.cli", "demo", "--steps", "20", "--bag", str(bag)],
+                         stdout=subprocess.PIPE, stderr=open(tmp_path / "stderr.txt", "w"), text=True,
+                         start_new_session=True)
+    out = []
+    try:
+        for line in p.stdout:
+            out.append(line)
+            if line.startswith("step   2"):
+                os.killpg(p.pid, signal.SIGINT)
+                break
+        rest, _ = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    out.append(rest)
+    text = "".join(out)
+    errors = (tmp_path / "stderr.txt").read_text()
+    assert p.returncode == 130, text + errors[-3000:]
+    assert "Traceback" not in errors, errors[-3000:]
+    assert "demo: interrupted at step" in text and "walked" in text
+    assert (bag / "metadata.yaml").exists()
+    with open(bag / "interrupted_0.mcap", "rb") as f:
+        summary = make_reader(f, validate_crcs=True).get_summary()
+    assert summary is not None and summary.statistics.message_count > 1000
+    with pytest.raises(ProcessLookupError):                # the recorder child is gone too
+        os.killpg(p.pid, 0)

@@ -10,13 +10,14 @@ node is up; then answers each request line of the parent:
   ``{"cmd": "stop"}``   -> finishes the bag -> ``{"closed": true, "counts": {...}, "bag": DIR}``
 If the node cannot start (the bag folder exists, a bad parameter) the first line is
 ``{"error": why}`` and the child exits with 2.
-End of stdin (the parent died) stops it as ``stop`` does; so do SIGINT and SIGTERM (the node's
-shutdown hook finishes the bag). Logging goes to stderr.
+End of stdin (the parent died) stops it as ``stop`` does; so does the first SIGINT or SIGTERM
+(later ones are ignored while the bag is being finished). Logging goes to stderr.
 """
 from __future__ import annotations
 
 import json
 import queue
+import signal
 import subprocess
 import sys
 import threading
@@ -31,6 +32,7 @@ def _child(argv: Optional[List[str]] = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
     from rclpy.task import Future
 
     from .recorder_node import RecorderNode
@@ -42,10 +44,15 @@ def _child(argv: Optional[List[str]] = None) -> int:
     a = ap.parse_args(argv)
 
     def say(obj) -> None:
-        sys.stdout.write(json.dumps(obj) + "\n")
-        sys.stdout.flush()
+        try:
+            sys.stdout.write(json.dumps(obj) + "\n")
+            sys.stdout.flush()
+        except (BrokenPipeError, ValueError):      # the parent is gone: nobody to tell
+            pass
 
-    rclpy.init(args=[])
+    # our own SIGINT/SIGTERM handling: the first one finishes the bag, later ones (a terminal's
+    # Ctrl-C reaches the demo and this child; the demo then asks again) must not interrupt that
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         try:
@@ -76,12 +83,21 @@ def _child(argv: Optional[List[str]] = None) -> int:
                 if cmd == "status":
                     say({"topics": node.recorded_topics, "counts": node.message_counts()})
                 elif cmd == "stop":
-                    stopped.set_result(True)
+                    if not stopped.done():
+                        stopped.set_result(True)
                     return
                 else:
                     say({"error": f"unknown cmd {cmd!r}"})
 
-        node.create_timer(0.02, serve)
+        def on_signal(signum, _frame):
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(sig, signal.SIG_IGN)
+            if not stopped.done():
+                stopped.set_result(True)
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, on_signal)
+        node.create_timer(0.02, serve)           # also wakes the executor for the signal handler
         say({"ready": True, "bag": str(node.bag_dir)})
         ex = SingleThreadedExecutor()
         ex.add_node(node)
@@ -181,10 +197,18 @@ class RecorderProcess:
                 self.process.wait()
         return reply
 
-    def kill(self) -> None:
+    def interrupt(self, timeout_s: float = 15.0) -> int:
+        """End the child as Ctrl-C does (SIGINT: it finishes the bag); SIGKILL only if it does
+        not exit within ``timeout_s`` (then ``biped bag recover`` saves the flushed part).
+        Returns its exit code."""
         if self.process.poll() is None:
-            self.process.kill()
-            self.process.wait()
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        return self.process.returncode
 
 
 def _matched(node, pub) -> bool:
