@@ -283,7 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rates", type=float, nargs="+", default=[1000.0, 2000.0, 4000.0],
                    help="recorder: message rates (1/s)")
     p.add_argument("--duration", type=float, default=3.0, help="recorder: seconds per rate")
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--repeats", type=int, default=5, help="planner, replay: runs per figure")
     p.add_argument("--steps", type=int, default=10, help="loop: steps to walk")
     p.set_defaults(func=_cmd_bench)
 
@@ -336,7 +336,7 @@ def main(argv=None) -> int:
     except UsageError as exc:
         sys.stderr.write(f"biped {args.command}: error: {exc}\n")
         return EXIT_BAD_INPUT
-    except (ValueError, FileExistsError) as exc:  # ParamsError and friends name their field
+    except (ValueError, OSError) as exc:  # ParamsError and friends name their field; files
         sys.stderr.write(f"biped {args.command}: error: {exc}\n")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

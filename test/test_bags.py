@@ -590,3 +590,15 @@ def test_bench_replay_prints_lateness_and_loss(live_bag, ros_env):
     assert run["lost"] == {} and run["messages"] == expected
     assert run["min_ms"] > -2.0 and run["min_ms"] <= run["median_ms"] <= run["p99_ms"] <= run["max_ms"]
     assert f"median {run['median_ms']:.2f} ms" in lines[-1] and "lost 0" in lines[-1]
+
+
+@pytest.mark.parametrize("argv", [["replay", "{missing}"], ["bag", "recover", "{missing}"],
+                                  ["analyze", "{missing}", "--out", "{tmp}/out"],
+                                  ["bench", "replay", "--bag", "{missing}"]])
+def test_bag_commands_on_a_missing_bag_say_so_in_one_line(argv, tmp_path):
+    args = [a.format(missing=tmp_path / "no_such_bag", tmp=tmp_path) for a in argv]
+    r = subprocess.run([sys.executable, "-m", "biped_controller.cli", *args], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr and "no_such_bag" in r.stderr, r.stderr
+    assert len([line for line in r.stderr.splitlines() if "error" in line]) == 1
