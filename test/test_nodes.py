@@ -110,3 +110,20 @@ def test_markers_safe_mode_and_free_running_plant(ros):
     plant.destroy_node()
     assert spin_until(lambda: states and states[-1].mode == WalkerState.MODE_SAFE, timeout=10.0)
     assert "no state" in states[-1].reason
+
+
+@pytest.mark.parametrize("module, params, field", [
+    ("biped_controller.nodes.plant_node", ["mass_factors:=[1.0, -1.0]"], "mass_factors"),
+    ("biped_controller.nodes.controller_node", ["mode:=bogus"], "mode"),
+])
+def test_node_executable_with_a_bad_parameter_exits_2_naming_it(module, params, field, domain):
+    import subprocess
+    import sys
+
+    argv = [sys.executable, "-m", module, "--ros-args"]
+    for p in params:
+        argv += ["-p", p]
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr and f"error: {field}" in r.stderr, r.stderr
+    assert r.stderr.startswith(module.rsplit(".", 1)[1] + ": error:")

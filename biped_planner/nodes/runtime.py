@@ -1,9 +1,11 @@
 """What every node shell shares: QoS profiles and the ``main`` of a node executable."""
 from __future__ import annotations
 
+import re
 import sys
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 #: Latched topics (the plan in force, the robot description): late joiners get the last one.
@@ -13,13 +15,20 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durabili
 
 
 def run_node(node_class, args=None) -> None:
-    """Entry point of a node executable: init, spin until Ctrl-C / SIGINT, clean shutdown."""
+    """Entry point of a node executable: init, spin until Ctrl-C / SIGINT, clean shutdown.
+    A bad parameter (the node's constructor raises ValueError or OSError, naming it) is one
+    line on stderr and exit code 2, not a traceback."""
     rclpy.init(args=args if args is not None else sys.argv)
     node = None
     try:
-        node = node_class()
+        try:
+            node = node_class()
+        except (ValueError, OSError) as exc:
+            executable = re.sub(r"(?<!^)(?=[A-Z])", "_", node_class.__name__).lower()   # plant_node
+            sys.stderr.write(f"{executable}: error: {exc}\n")
+            raise SystemExit(2)
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
