@@ -8,7 +8,6 @@ import tempfile
 from pathlib import Path
 
 
-
 def bench_loop(steps: int = 10, out=print) -> dict:
     from biped_planner.planner import plan_gait
 

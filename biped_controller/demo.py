@@ -171,20 +171,19 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         }
         plan = controller.controller.plan if controller.controller else None
         result["interrupted"] = interrupted
-        if recorder is not None and interrupted:      # finish the bag now, no waiting
-            recorder.interrupt()
-            result["bag"] = str(bag_dir)
-            recorder = None
         if recorder is not None:
-            # the bag is complete once it holds what the nodes sent (bounded wait)
-            counts = recorder.wait_counts(result["messages_per_topic"])
-            short = {t: (counts.get(t, 0), n) for t, n in result["messages_per_topic"].items()
-                     if counts.get(t, 0) < n}
-            if short:
-                progress("demo: the bag is short of what was sent (recorded, sent): "
-                         + ", ".join(f"{t} {c}/{n}" for t, (c, n) in sorted(short.items())))
             result["bag"] = str(bag_dir)
-            result["messages_recorded"] = dict(recorder.stop()["counts"])
+            if interrupted:                              # finish the bag now, no waiting
+                recorder.interrupt()
+            else:
+                # the bag is complete once it holds what the nodes sent (bounded wait)
+                counts = recorder.wait_counts(result["messages_per_topic"])
+                short = {t: (counts.get(t, 0), n) for t, n in result["messages_per_topic"].items()
+                         if counts.get(t, 0) < n}
+                if short:
+                    progress("demo: the bag is short of what was sent (recorded, sent): "
+                             + ", ".join(f"{t} {c}/{n}" for t, (c, n) in sorted(short.items())))
+                result["messages_recorded"] = dict(recorder.stop()["counts"])
             recorder = None
         for n in nodes:
             executor.remove_node(n)
