@@ -21,7 +21,7 @@ NODE_EXECUTABLES = [
     "replay_node = biped_controller.nodes.replay_node:main",
 ]
 
-CONSOLE_SCRIPTS = ["biped = biped_controller.cli:main"] + NODE_EXECUTABLES
+CONSOLE_SCRIPTS = ["biped = biped_controller.app.cli:main"] + NODE_EXECUTABLES
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -58,7 +58,7 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.10",
     packages=find_packages(exclude=["test", "test.*", "tools", "tools.*"]),
-    package_data={"biped_planner": ["model/data/*"]},
+    package_data={"biped_planner": ["model/data/*.urdf", "model/data/robots/*.yaml"]},
     include_package_data=False,
     data_files=_data_files(),
     # rclpy and the message packages come from the ROS install (or the ROS wheels in

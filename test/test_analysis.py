@@ -114,12 +114,12 @@ def simulate(plan, steps: int, plant_config=None):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import Imu, JointState
 
-    from biped_controller.closed_loop import start_state
-    from biped_controller.control import ControllerConfig, WalkingController
-    from biped_controller.plant import Plant, PlantConfig
+    from biped_controller.app.closed_loop import start_state
+    from biped_controller.control.law import ControllerConfig, WalkingController
+    from biped_controller.sim.plant import Plant, PlantConfig
     from biped_planner.model.joints import PHYSICAL_JOINTS, chain_effort_to_physical
     from biped_planner.model.params import ACTUATED_JOINTS
-    from biped_planner.nodes.messages import plan_to_msg
+    from biped_planner.ros.messages import plan_to_msg
 
     act = [PHYSICAL_JOINTS.index(n) for n in ("left_hip", "left_knee", "right_hip", "right_knee")]
 
@@ -285,7 +285,7 @@ def test_efforts_from_walker_state_without_commands(run, report, tmp_path):
 
 
 def test_a_fall_is_reported(run, tmp_path):
-    from biped_controller.plant import PlantConfig
+    from biped_controller.sim.plant import PlantConfig
 
     plan = run[0]
     recs, plant = simulate(plan, STEPS, PlantConfig(push_impulse_ns=3.0, push_time_s=0.9))

@@ -83,7 +83,7 @@ def live_bag(tmp_path_factory):
 
     from biped_controller.nodes.recorder_node import RecorderNode
     from biped_planner.model.urdf import biped_urdf
-    from biped_planner.nodes.runtime import LATCHED, RELIABLE
+    from biped_planner.ros.qos import LATCHED, RELIABLE
 
     bag = tmp_path_factory.mktemp("live") / "live_bag"
     domain = _next_domain()
@@ -327,7 +327,7 @@ def test_truncated_file_is_reported_and_recover_saves_its_complete_chunks(live_b
 def test_replay_into_a_fresh_graph_reproduces_every_topic(live_bag, ros_env, tmp_path):
     from rosbags.typesys import Stores, get_typestore
 
-    from biped_controller.bags.replay_timing import lateness_ms, replay_into_recorder
+    from biped_controller.app.bench.replay import lateness_ms, replay_into_recorder
 
     original = _read_mcap(live_bag["mcap"])
     expected = defaultdict(list)
@@ -424,7 +424,7 @@ def test_sigint_and_sigterm_finalise_and_sigkill_is_recoverable(ros_env, tmp_pat
     from mcap.records import Message
 
     from biped_controller.bags.recover import recover, scan
-    from biped_planner.nodes.runtime import RELIABLE
+    from biped_planner.ros.qos import RELIABLE
 
     n_msgs = 300
     procs = {}
@@ -505,7 +505,7 @@ def test_bench_recorder_prints_its_figures_and_loses_nothing_at_1khz(ros_env, ca
     """The command's contract: rate, MB/s, CPU per message of recorder and bare subscription,
     zero loss (counted in the bag). How fast it is (1.07x bare here, goal 1.5x) is the
     benchmark's figure in the README, not a threshold for a test on a shared machine."""
-    from biped_controller.bags.bench import bench_recorder
+    from biped_controller.app.bench.recorder import bench_recorder
 
     res = bench_recorder(rates=[1000.0], duration_s=2.0, domain_id=ros_env)
     out = capsys.readouterr().out
@@ -527,8 +527,8 @@ def test_recorder_process_protocol_and_the_parent_going_away(ros_env, tmp_path):
     from mcap.reader import make_reader
     from std_msgs.msg import String
 
-    from biped_controller.nodes.recorder_process import RecorderProcess
-    from biped_planner.nodes.runtime import RELIABLE
+    from biped_controller.app.recorder_process import RecorderProcess
+    from biped_planner.ros.qos import RELIABLE
 
     names = ("first", "orphan", "interrupted")
     children = {name: RecorderProcess(str(tmp_path / name)) for name in names}
@@ -564,7 +564,7 @@ def test_recorder_process_protocol_and_the_parent_going_away(ros_env, tmp_path):
 
 
 def test_a_bag_folder_in_use_is_a_clear_error_not_a_traceback(ros_env, tmp_path):
-    from biped_controller.nodes.recorder_process import RecorderProcess
+    from biped_controller.app.recorder_process import RecorderProcess
 
     used = tmp_path / "used"
     used.mkdir()
@@ -573,7 +573,7 @@ def test_a_bag_folder_in_use_is_a_clear_error_not_a_traceback(ros_env, tmp_path)
     with pytest.raises(ValueError, match="exists and is not empty"):
         child.wait_ready()
     assert child.process.returncode == 2
-    r = subprocess.run([sys.executable, "-m", "biped_controller.cli", "demo", "--steps", "1", "--bag", str(used)],
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "demo", "--steps", "1", "--bag", str(used)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert "bag folder exists and is not empty" in r.stderr
@@ -581,7 +581,7 @@ def test_a_bag_folder_in_use_is_a_clear_error_not_a_traceback(ros_env, tmp_path)
 
 
 def test_bench_replay_prints_lateness_and_loss(live_bag, ros_env):
-    from biped_controller.bags.replay_timing import UNCOMPARABLE, bench_replay
+    from biped_controller.app.bench.replay import UNCOMPARABLE, bench_replay
 
     lines = []
     r = bench_replay(live_bag["bag"], repeats=1, domain_id=ros_env, print_fn=lines.append)
@@ -597,7 +597,7 @@ def test_bench_replay_prints_lateness_and_loss(live_bag, ros_env):
                                   ["bench", "replay", "--bag", "{missing}"]])
 def test_bag_commands_on_a_missing_bag_say_so_in_one_line(argv, tmp_path):
     args = [a.format(missing=tmp_path / "no_such_bag", tmp=tmp_path) for a in argv]
-    r = subprocess.run([sys.executable, "-m", "biped_controller.cli", *args], capture_output=True,
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", *args], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and "no_such_bag" in r.stderr, r.stderr

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from biped_controller.closed_loop import run_loop, step_map_eigenvalue
-from biped_controller.control import ControllerConfig
-from biped_controller.plant import PlantConfig
+from biped_controller.app.closed_loop import run_loop, step_map_eigenvalue
+from biped_controller.control.law import ControllerConfig
+from biped_controller.sim.plant import PlantConfig
 from biped_planner.gait import GaitSpec
 
 
@@ -53,7 +53,7 @@ def test_new_plan_is_taken_at_a_step_boundary(planner, plan):
 def test_phase_reference_reproduces_the_exact_plan(plan):
     """The reference h(s) is the plan itself re-expressed in the phase: compared with the exact
     evaluator at random times (not at its interpolation points) to 1e-7 rad."""
-    from biped_controller.reference import PhaseReference
+    from biped_controller.control.reference import PhaseReference
 
     ref = PhaseReference(plan)
     t = np.random.default_rng(5).uniform(0.0, plan.period_s, 200)

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from biped_controller.demo import DemoConfig, run_demo
+from biped_controller.app.demo import DemoConfig, run_demo
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +56,7 @@ def test_biped_analyze_command_on_the_demo_bag(demo_run, tmp_path):
     import sys
 
     out = tmp_path / "analysis"
-    r = subprocess.run([sys.executable, "-m", "biped_controller.cli", "analyze", demo_run["bag"], "--out", str(out)],
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "analyze", demo_run["bag"], "--out", str(out)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     report = json.loads((out / "report.json").read_text())
@@ -79,7 +79,7 @@ def test_biped_bag_recover_on_a_truncated_demo_bag(demo_run, tmp_path):
     with open(mcap_file, "rb") as fh:                           # truncated: no summary to trust
         with pytest.raises(Exception):
             list(make_reader(fh, validate_crcs=True).iter_messages())
-    r = subprocess.run([sys.executable, "-m", "biped_controller.cli", "bag", "recover", str(bag)],
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "bag", "recover", str(bag)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     saved = int(r.stdout.split("recovered ")[1].split()[0])
@@ -99,7 +99,7 @@ def test_ctrl_c_mid_walk_finishes_the_bag(tmp_path):
     from mcap.reader import make_reader
 
     bag = tmp_path / "interrupted"
-    p = subprocess.Popen([sys.executable, "-m", "biped_controller.cli", "demo", "--steps", "20", "--bag", str(bag)],
+    p = subprocess.Popen([sys.executable, "-m", "biped_controller.app.cli", "demo", "--steps", "20", "--bag", str(bag)],
                          stdout=subprocess.PIPE, stderr=open(tmp_path / "stderr.txt", "w"), text=True,
                          start_new_session=True)
     out = []

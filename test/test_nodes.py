@@ -3,7 +3,7 @@ import time
 
 import pytest
 
-from biped_controller.gait_adjust import AdjustConfig, GaitAdjuster
+from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
 
 @pytest.fixture
 def ros(domain):
@@ -46,7 +46,7 @@ def test_planner_node_answers_queued_requests_as_superseded(ros):
     from biped_msgs.msg import GaitPlan, GaitRequest
 
     from biped_planner.nodes.planner_node import PlannerNode
-    from biped_planner.nodes.runtime import RELIABLE
+    from biped_planner.ros.qos import RELIABLE
 
     ctx, ex, spin_until = ros
     planner = PlannerNode(context=ctx)
@@ -81,7 +81,7 @@ def test_markers_safe_mode_and_free_running_plant(ros):
     from biped_controller.nodes.controller_node import ControllerNode
     from biped_controller.nodes.plant_node import PlantNode
     from biped_planner.nodes.planner_node import PlannerNode
-    from biped_planner.nodes.runtime import RELIABLE
+    from biped_planner.ros.qos import RELIABLE
 
     ctx, ex, spin_until = ros
     planner = PlannerNode(context=ctx)

@@ -125,7 +125,7 @@ def test_bad_input_names_the_field(planner, field, value):
 def test_cli_bad_input_exits_2_with_one_line(tmp_path):
     for args, field in ((["--period", "-1"], "period_s"), (["--modes", "0"], "modes"),
                         (["--stride", "nan"], "stride_m"), (["--method", "x"], "method")):
-        r = subprocess.run([sys.executable, "-m", "biped_controller.cli", "plan", *args],
+        r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "plan", *args],
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 2, r.stderr
         assert field in r.stderr and len(r.stderr.strip().splitlines()) == 1
@@ -134,7 +134,7 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path):
 
 def test_cli_plan_writes_json_and_plot(tmp_path):
     out, png = tmp_path / "plan.json", tmp_path / "plan.png"
-    r = subprocess.run([sys.executable, "-m", "biped_controller.cli", "plan", "--json", str(out),
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "plan", "--json", str(out),
                         "--plot", str(png)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     d = json.loads(out.read_text())
@@ -181,7 +181,7 @@ def test_bench_planner_prints_the_three_methods_side_by_side():
     """`biped bench planner`'s contract: cold and warm times and iterations of fourier-sqp,
     fourier-ipopt and the collocations, their ratios and the cost gap (times are benchmark
     figures; what is asserted here is what they are figures of)."""
-    from biped_planner.bench import bench_planner
+    from biped_controller.app.bench.planner import bench_planner
 
     lines = []
     r = bench_planner(repeats=1, out=lines.append)

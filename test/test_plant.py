@@ -6,7 +6,7 @@ import pytest
 
 from biped_planner.model.dynamics import RELABEL as RELABEL_M
 
-from biped_controller.plant import FALL_REASONS, Plant, PlantConfig
+from biped_controller.sim.plant import FALL_REASONS, Plant, PlantConfig
 from biped_planner.model import default_model
 from biped_planner.model.dynamics import ABS_FROM_REL
 from biped_planner.model.joints import chain_to_physical

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from biped_controller.demo import DemoConfig, run_demo
+from biped_controller.app.demo import DemoConfig, run_demo
 
 VENV = Path(sys.prefix)
 def test_demo_walks_20_steps_over_topics(domain, tmp_path):
@@ -144,7 +144,7 @@ def test_demo_push_at_mid_step_then_ten_more_steps(domain, impulse_ns):
 def test_bench_loop_prints_its_figures(domain):
     """`biped bench loop`'s contract: real-time factors over ROS (bare and recorded), without
     ROS, and the controller's callback latency (the values are benchmark figures)."""
-    from biped_controller.bench import bench_loop
+    from biped_controller.app.bench.loop import bench_loop
 
     lines = []
     r = bench_loop(steps=2, out=lines.append)

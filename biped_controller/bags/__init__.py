@@ -1,26 +1,13 @@
-"""Bag tools: rosbag2 bags (storage ``mcap``, metadata version 9) without rosbag2.
+"""rosbag2 bags (storage ``mcap``, metadata version 9) without rosbag2 and without rclpy
+(a subprocess test imports every module here and checks that rclpy stays out).
 
-- :mod:`.writer`      :class:`BagWriter` — the bag folder, the MCAP file (``mcap`` library),
-                      metadata.yaml; QoS profiles as rosbag2 writes them. No rclpy.
-- :mod:`.definitions` full ``ros2msg`` definitions and RIHS01 hashes from the installed
-                      interface files. No rclpy.
-- :mod:`.recover`     :func:`recover` — a finished bag from a killed recorder's file. No rclpy.
-- :mod:`.replay`      :class:`Player` (timing core, no rclpy) and :func:`replay` (the node).
-- :mod:`.bench`       :func:`bench_recorder` — rate, MB/s, loss, CPU per message vs a bare
-                      raw subscription.
+- :mod:`.files`       where a bag's MCAP file is (the one locator of the project)
+- :mod:`.writer`      :class:`~.writer.BagWriter`: the bag folder, the MCAP file, metadata.yaml
+- :mod:`.definitions` full ``ros2msg`` definitions and RIHS01 hashes from the interface files
+- :mod:`.recover`     a finished bag from a killed recorder's file
+- :mod:`.replay`      :class:`~.replay.Player`: a bag's messages on their recorded timing
+
 The node shells are :mod:`biped_controller.nodes.recorder_node` and
-:mod:`biped_controller.nodes.replay_node`.
+:mod:`biped_controller.nodes.replay_node`; the benchmarks are in
+:mod:`biped_controller.app.bench`.
 """
-# (the functions ``recover`` and ``replay`` share their module's name: import them from
-# ``biped_controller.bags.recover`` / ``biped_controller.bags.replay``)
-__all__ = ["BagWriter", "Recovered", "qos_dict"]
-
-_LAZY = {"BagWriter": "writer", "qos_dict": "writer", "Recovered": "recover"}
-
-
-def __getattr__(name):  # lazy: ``python -m biped_controller.bags.recover`` runs cleanly
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

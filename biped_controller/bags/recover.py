@@ -16,6 +16,7 @@ from typing import Dict, List, NamedTuple, Optional
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
+from .files import bag_file
 from .writer import BagWriter, parse_qos_yaml
 
 DAMAGED_SUFFIX = ".damaged"
@@ -29,17 +30,6 @@ class Recovered(NamedTuple):
     complete: bool               #: the input had its footer (nothing was lost)
     error: Optional[str]         #: why reading stopped early (None if complete)
     damaged_file: Optional[Path]  #: where the input file was moved (in-place recovery)
-
-
-def find_mcap(bag) -> Path:
-    """The MCAP file of a bag folder (the first ``*.mcap``, by name), or ``bag`` if it is a file."""
-    bag = Path(bag)
-    if bag.is_file():
-        return bag
-    files = sorted(p for p in bag.glob("*.mcap") if p.is_file())
-    if not files:
-        raise FileNotFoundError(f"no .mcap file in {bag}")
-    return files[0]
 
 
 def scan(path) -> dict:
@@ -112,7 +102,7 @@ def recover(bag, out_dir=None, compression: str = "zstd") -> Recovered:
     beside it) is written and the input is left untouched.
     Returns :class:`Recovered` (``saved_messages`` first).
     """
-    src = find_mcap(bag)
+    src = bag_file(bag)
     if out_dir is None and Path(bag).is_file():
         out_dir = src.with_name(src.stem + "_recovered")   # a loose file: a new bag beside it
     in_place = out_dir is None

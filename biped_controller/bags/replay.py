@@ -5,7 +5,7 @@
 ``publish_clock(t_ns)`` (the bag's log time of the message about to be published); the timing is
 ``wall(t) = wall_start + (t - t_start) / rate`` with ``t_start = first log time + start_offset``.
 :func:`replay_qos` gives a topic's playback QoS from its ``offered_qos_profiles``.
-:func:`replay` (the node, in :mod:`biped_controller.nodes.replay_node`) is re-exported here.
+The node is :mod:`biped_controller.nodes.replay_node`.
 """
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, Iterable, Iterator, List, NamedTuple, Optional, Sequence, Tuple
 
-import yaml
 from mcap.reader import make_reader
 
+from .files import bag_file
 from .writer import parse_qos_yaml
 
 
@@ -31,24 +31,6 @@ class PlaybackQos(NamedTuple):
     reliable: bool
     transient_local: bool
     depth: int
-
-
-def bag_file(bag) -> Path:
-    """The MCAP file of a bag folder (from metadata.yaml, else the first ``*.mcap``) or file."""
-    bag = Path(bag)
-    if bag.is_file():
-        return bag
-    meta = bag / "metadata.yaml"
-    if meta.is_file():
-        info = (yaml.safe_load(meta.read_text()) or {}).get("rosbag2_bagfile_information", {})
-        for rel in info.get("relative_file_paths", []):
-            path = bag / Path(rel).name
-            if path.is_file():
-                return path
-    files = sorted(bag.glob("*.mcap"))
-    if not files:
-        raise FileNotFoundError(f"no .mcap file in {bag}")
-    return files[0]
 
 
 def read_topics(bag) -> Dict[str, TopicSpec]:
@@ -186,12 +168,3 @@ class Player:
             if not self.loop or n == 0:
                 break
         return dict(self.published)
-
-
-def replay(bag, rate: float = 1.0, loop: bool = False, start_offset_s: float = 0.0,
-           topics: Optional[Sequence[str]] = None, clock: bool = False, **kwargs):
-    """Replay a bag as a node (see :func:`biped_controller.nodes.replay_node.replay`)."""
-    from ..nodes.replay_node import replay as _replay
-
-    return _replay(bag, rate=rate, loop=loop, start_offset_s=start_offset_s, topics=topics,
-                   clock=clock, **kwargs)

@@ -1,1 +1,1 @@
-"""Thin ROS 2 node shells around the lower-level cores (the only modules here importing rclpy)."""
+"""The lower level's ROS 2 node shells around the pure cores (one node per file)."""

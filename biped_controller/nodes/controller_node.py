@@ -23,15 +23,16 @@ from biped_msgs.msg import ContactState, GaitPlan, GaitRequest, JointCommand, Wa
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from biped_planner.nodes.runtime import LATCHED, RELIABLE, counted_publisher, run_node
+from biped_planner.ros.qos import LATCHED, RELIABLE
+from biped_planner.ros.runtime import counted_publisher, run_node
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.joints import chain_effort_to_physical, PHYSICAL_JOINTS
 from biped_planner.model.params import ACTUATED_JOINTS, load_params
-from biped_planner.nodes.messages import chain_state_from_joint_state, plan_from_msg, request_from_spec
-from biped_planner.nodes.messages import float64_array as _f64
+from biped_planner.ros.messages import chain_state_from_joint_state, plan_from_msg, request_from_spec
+from biped_planner.ros.messages import float64_array as _f64
 
-from ..control import ControllerConfig, WalkingController
-from ..gait_adjust import AdjustConfig, GaitAdjuster
+from biped_controller.control.law import ControllerConfig, WalkingController
+from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
 
 ACTUATED_PHYSICAL = ("left_hip", "left_knee", "right_hip", "right_knee")
 _ACT_INDEX = [PHYSICAL_JOINTS.index(n) for n in ACTUATED_PHYSICAL]
@@ -218,9 +219,9 @@ class ControllerNode(Node):
         return super().destroy_node()
 
 
-def main(args=None):
-    run_node(ControllerNode, args)
+def main(args=None) -> int:
+    return run_node(ControllerNode, args)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,4 +1,4 @@
-"""plant_node: the simulated robot, a thin ROS shell around :class:`biped_controller.plant.Plant`.
+"""plant_node: the simulated robot, a thin ROS shell around :class:`biped_controller.sim.plant.Plant`.
 
 Topics
   pub  /clock                 rosgraph_msgs/Clock        sim time, every control period
@@ -34,14 +34,15 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from biped_planner.nodes.runtime import LATCHED, RELIABLE, counted_publisher, run_node
+from biped_planner.ros.qos import LATCHED, RELIABLE
+from biped_planner.ros.runtime import counted_publisher, run_node
 from biped_planner.model.joints import PHYSICAL_JOINTS, physical_to_chain
 from biped_planner.model.urdf import biped_urdf
-from biped_planner.nodes.messages import float64_array as _f64
-from biped_planner.nodes.messages import plan_from_msg
+from biped_planner.ros.messages import float64_array as _f64
+from biped_planner.ros.messages import plan_from_msg
 
-from ..plant import Plant, PlantConfig
-from .controller_node import ACTUATED_PHYSICAL
+from biped_controller.sim.plant import Plant, PlantConfig
+from biped_controller.nodes.controller_node import ACTUATED_PHYSICAL
 
 
 
@@ -231,9 +232,9 @@ class PlantNode(Node):
         pub.publish(msg)
 
 
-def main(args=None):
-    run_node(PlantNode, args)
+def main(args=None) -> int:
+    return run_node(PlantNode, args)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -28,32 +28,18 @@ Parameters
 """
 from __future__ import annotations
 
-import importlib
 import re
 import sys
 import time
 from typing import Dict, Optional
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..bags.writer import DEFAULT_CHUNK_SIZE, BagWriter, default_bag_name, qos_dict
-
-
-def message_class(type_name: str):
-    """The Python class of ``pkg/msg/Type`` (None if its package does not import)."""
-    parts = type_name.split("/")
-    if len(parts) == 2:
-        parts = [parts[0], "msg", parts[1]]
-    if len(parts) != 3:
-        return None
-    try:
-        return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
-    except (ImportError, AttributeError):
-        return None
+from biped_controller.bags.writer import DEFAULT_CHUNK_SIZE, BagWriter, default_bag_name, qos_dict
+from biped_planner.ros.interfaces import message_class
+from biped_planner.ros.qos import recording_qos
+from biped_planner.ros.runtime import run_node
 
 
 def offered_profile(qos) -> dict:
@@ -66,14 +52,12 @@ def offered_profile(qos) -> dict:
         avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
 
 
-def request_qos(offered, depth: int) -> QoSProfile:
-    """The recording subscription's QoS, adapted to all offers (rosbag2's adapt_request_to_offers)."""
-    reliable = bool(offered) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-    latched = bool(offered) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=max(1, int(depth)),
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+def _pattern(name: str, text: str):
+    """A compiled parameter regex (None if empty); a bad one is a ValueError naming it."""
+    try:
+        return re.compile(text) if text else None
+    except re.error as exc:
+        raise ValueError(f"{name}: not a regular expression ({exc}): {text!r}") from None
 
 
 def _hidden(topic: str) -> bool:
@@ -89,8 +73,8 @@ class RecorderNode(Node):
                         if t]
         regex = dp("regex", "")
         exclude = dp("exclude_regex", "")
-        self._regex = re.compile(regex) if regex else None
-        self._exclude = re.compile(exclude) if exclude else None
+        self._regex = _pattern("regex", regex)
+        self._exclude = _pattern("exclude_regex", exclude)
         self._hidden = bool(dp("include_hidden_topics", False))
         compression = dp("compression", "zstd")
         chunk_size = int(dp("chunk_size", DEFAULT_CHUNK_SIZE))
@@ -151,7 +135,7 @@ class RecorderNode(Node):
             offered = [i.qos_profile for i in infos if i.topic_type == type_name]
             cid = self.writer.add_topic(topic, type_name, [offered_profile(q) for q in offered])
             self._subs[topic] = self.create_subscription(
-                cls, topic, self._callback(cid), request_qos(offered, self._depth), raw=True)
+                cls, topic, self._callback(cid), recording_qos(offered, self._depth), raw=True)
             self.get_logger().info(f"recording {topic} [{type_name}]")
 
     def _callback(self, cid: int):
@@ -186,25 +170,10 @@ class RecorderNode(Node):
         return super().destroy_node()
 
 
-def main(args=None) -> None:
-    """Executable: record until SIGINT/SIGTERM, then finish the bag."""
-    rclpy.init(args=args if args is not None else sys.argv)
-    node = None
-    try:
-        node = RecorderNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (FileExistsError, ValueError, re.error) as exc:    # bad parameters: one line, exit 2
-        sys.stderr.write(f"recorder: error: {exc}\n")
-        raise SystemExit(2)
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+def main(args=None) -> int:
+    """Executable: record until SIGINT/SIGTERM, then finish the bag (destroy_node)."""
+    return run_node(RecorderNode, args)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -24,28 +24,20 @@ Parameters
 """
 from __future__ import annotations
 
-import sys
 import threading
 import time
-from typing import Dict, Optional, Sequence
+from typing import Dict, Optional
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 
-from ..bags.replay import Player, replay_qos
-from .recorder_node import message_class
-
-
-def publisher_qos(profiles, default_depth: int) -> QoSProfile:
-    q = replay_qos(profiles, default_depth)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=max(1, q.depth),
-        reliability=ReliabilityPolicy.RELIABLE if q.reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if q.transient_local else DurabilityPolicy.VOLATILE)
+from biped_controller.bags.replay import Player, replay_qos
+from biped_planner.ros.interfaces import message_class
+from biped_planner.ros.qos import playback_qos
+from biped_planner.ros.runtime import run_node
 
 
 class ReplayNode(Node):
@@ -74,7 +66,7 @@ class ReplayNode(Node):
             if cls is None:
                 raise ValueError(f"topic {topic}: message type {spec.type} does not import")
             self.publishers_by_topic[topic] = self.create_publisher(
-                cls, topic, publisher_qos(spec.offered_qos_profiles, depth))
+                cls, topic, playback_qos(*replay_qos(spec.offered_qos_profiles, depth)))
         self._clock_pub = (self.create_publisher(Clock, "/clock", QoSProfile(depth=max(1, depth)))
                            if self.player.clock else None)
         self.done = threading.Event()
@@ -116,12 +108,23 @@ class ReplayNode(Node):
         except BaseException as exc:  # reported by result(); the node must not die silently
             self.error = exc
             self.get_logger().error(f"replay failed: {exc}")
+        else:
+            self.get_logger().info(f"published {sum(self.player.published.values())} messages")
         finally:
             self.done.set()
 
     def _log_progress(self) -> None:
         if self.started_at is not None and not self.done.is_set():
             self.get_logger().info(self.player.progress())
+
+    def finished(self) -> bool:
+        """True once playback is over (the executable then exits)."""
+        return self.done.is_set()
+
+    @property
+    def exit_code(self) -> int:
+        """0 after a complete playback, 1 if it failed."""
+        return 1 if self.error is not None else 0
 
     def stop(self) -> None:
         self.player.stop()
@@ -139,112 +142,10 @@ class ReplayNode(Node):
         return super().destroy_node()
 
 
-def _overrides(bag, rate, loop, start_offset_s, topics, clock, delay_s, wait_for_subscribers,
-               wait_timeout_s):
-    out = [Parameter("bag", value=str(bag)), Parameter("rate", value=float(rate)),
-           Parameter("loop", value=bool(loop)), Parameter("start_offset_s", value=float(start_offset_s)),
-           Parameter("clock", value=bool(clock)), Parameter("delay_s", value=float(delay_s)),
-           Parameter("wait_for_subscribers", value=int(wait_for_subscribers)),
-           Parameter("wait_timeout_s", value=float(wait_timeout_s))]
-    if topics:
-        out.append(Parameter("topics", value=[str(t) for t in topics]))
-    return out
-
-
-def replay(bag, rate: float = 1.0, loop: bool = False, start_offset_s: float = 0.0,
-           topics: Optional[Sequence[str]] = None, clock: bool = False, *, context=None,
-           delay_s: float = 0.0, wait_for_subscribers: int = 0, wait_timeout_s: float = 10.0,
-           timeout_s: Optional[float] = None, node_name: str = "replay") -> Dict:
-    """Play ``bag`` into the graph as a node; returns when playback ends (or after ``timeout_s``,
-    or on shutdown / Ctrl-C). ``context``: an initialised rclpy context (default: a new one on
-    ``$ROS_DOMAIN_ID``). Returns ``{"published": {topic: n}, "loops", "bag", "error", "origins_ns",
-    "bag_start_ns", "start_offset_ns", "rate"}`` (the schedule: see ``Player.origins_ns``)."""
-    own = context is None
-    ctx = context
-    if own:
-        ctx = rclpy.Context()
-        rclpy.init(context=ctx, args=[])
-    node = None
-    try:
-        node = ReplayNode(node_name, context=ctx, parameter_overrides=_overrides(
-            bag, rate, loop, start_offset_s, topics, clock, delay_s, wait_for_subscribers,
-            wait_timeout_s))
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
-        t_end = None if timeout_s is None else time.monotonic() + timeout_s
-        try:
-            while ctx.ok() and not node.done.is_set():
-                if t_end is not None and time.monotonic() > t_end:
-                    break
-                ex.spin_once(timeout_sec=0.05)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        node.stop()
-        ex.remove_node(node)
-        return node.result()
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if own and ctx.ok():
-            rclpy.shutdown(context=ctx)
-
-
-def cli(argv=None) -> int:
-    """``biped replay BAG [--rate X] [--loop] [--start-offset S] [--topics T ...] [--clock]
-    [--delay S] [--wait-for-subscribers N]``: play a bag into the graph ($ROS_DOMAIN_ID)."""
-    import argparse
-
-    ap = argparse.ArgumentParser(prog="biped replay", description="play a rosbag2 MCAP bag into the graph")
-    ap.add_argument("bag", help="bag folder or .mcap file")
-    ap.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
-    ap.add_argument("--loop", action="store_true")
-    ap.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="skip the first S seconds")
-    ap.add_argument("--topics", nargs="+", default=None, help="play only these topics")
-    ap.add_argument("--clock", action="store_true", help="publish /clock from the bag's log times")
-    ap.add_argument("--delay", type=float, default=0.0, metavar="S", help="wait before playing")
-    ap.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
-                    help="wait (10 s at most) until every topic has N subscribers")
-    a = ap.parse_args(argv)
-    try:
-        res = replay(a.bag, rate=a.rate, loop=a.loop, start_offset_s=a.start_offset, topics=a.topics,
-                     clock=a.clock, delay_s=a.delay, wait_for_subscribers=a.wait_for_subscribers)
-    except (ValueError, OSError) as exc:
-        sys.stderr.write(f"biped replay: error: {exc}\n")
-        return 2
-    if res["error"]:
-        sys.stderr.write(f"biped replay: error: {res['error']}\n")
-        return 1
-    sys.stdout.write(f"replayed {sum(res['published'].values())} messages from {res['bag']}\n")
-    for topic, n in sorted(res["published"].items()):
-        sys.stdout.write(f"  {topic}: {n}\n")
-    return 0
-
-
-def main(args=None) -> None:
+def main(args=None) -> int:
     """Executable: play the bag, exit at its end (SIGINT/SIGTERM stops early)."""
-    rclpy.init(args=args if args is not None else sys.argv)
-    node = None
-    try:
-        node = ReplayNode()
-        ex = SingleThreadedExecutor()
-        ex.add_node(node)
-        while rclpy.ok() and not node.done.is_set():
-            ex.spin_once(timeout_sec=0.05)
-        if node.error is not None:
-            sys.stderr.write(f"replay: {node.error}\n")
-        else:
-            sys.stderr.write(f"replay: published {sum(node.player.published.values())} messages\n")
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError) as exc:                  # bad parameters: one line, exit 2
-        sys.stderr.write(f"replay: error: {exc}\n")
-        raise SystemExit(2)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    return run_node(ReplayNode, args)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,6 +1,6 @@
 """Physical parameters of the five-link biped (Table 1 of Tsujita et al. 1999).
 
-The defaults live in ``data/table1.yaml``; :func:`load_params` reads that file or an
+The defaults live in ``data/robots/table1.yaml``; :func:`load_params` reads that file or an
 override and validates every key. A bad file raises :class:`ParamsError` whose message
 names the offending key (e.g. ``links.thigh.mass_kg: must be > 0, got -2.0``).
 
@@ -151,7 +151,7 @@ def params_from_dict(tree: Mapping[str, Any]) -> RobotParams:
 
 
 def default_params_path() -> Path:
-    return Path(str(resources.files("biped_planner.model") / "data" / "table1.yaml"))
+    return Path(str(resources.files("biped_planner.model") / "data" / "robots" / "table1.yaml"))
 
 
 def load_params(path: str | Path | None = None) -> RobotParams:

@@ -1,1 +1,1 @@
-"""Thin ROS 2 node shells around the planner core (the only modules here importing rclpy)."""
+"""The planner's ROS 2 node shells (one node per file)."""

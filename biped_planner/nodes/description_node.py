@@ -10,7 +10,8 @@ from __future__ import annotations
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from .runtime import LATCHED, run_node
+from biped_planner.ros.qos import LATCHED
+from biped_planner.ros.runtime import run_node
 from biped_planner.model.params import load_params
 from biped_planner.model.urdf import biped_urdf, chain_urdf
 
@@ -30,9 +31,9 @@ class DescriptionNode(Node):
         self.get_logger().info(f"published /robot_description ({which}, {len(text)} bytes)")
 
 
-def main(args=None):
-    run_node(DescriptionNode, args)
+def main(args=None) -> int:
+    return run_node(DescriptionNode, args)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

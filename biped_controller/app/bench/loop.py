@@ -11,8 +11,8 @@ from pathlib import Path
 def bench_loop(steps: int = 10, out=print) -> dict:
     from biped_planner.planner import plan_gait
 
-    from .closed_loop import run_loop
-    from .demo import DemoConfig, demo_environment, run_demo
+    from biped_controller.app.closed_loop import run_loop
+    from biped_controller.app.demo import DemoConfig, demo_environment, run_demo
 
     demo_environment()
     plan = plan_gait()

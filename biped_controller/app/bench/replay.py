@@ -27,7 +27,7 @@ def read_by_topic(bag) -> Dict[str, List[Tuple[int, bytes]]]:
     """{topic: [(log_time_ns, payload), ...]} in log-time order, with the mcap reader (CRCs on)."""
     from mcap.reader import make_reader
 
-    from .replay import bag_file
+    from biped_controller.bags.files import bag_file
 
     out: Dict[str, List[Tuple[int, bytes]]] = defaultdict(list)
     with open(bag_file(bag), "rb") as f:
@@ -46,9 +46,9 @@ def replay_into_recorder(bag, out_dir, topics: Optional[Sequence[str]] = None, r
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from ..nodes.recorder_node import RecorderNode
-    from ..nodes.replay_node import ReplayNode
-    from .replay import read_topics
+    from biped_controller.nodes.recorder_node import RecorderNode
+    from biped_controller.nodes.replay_node import ReplayNode
+    from biped_controller.bags.replay import read_topics
 
     names = list(topics) if topics else sorted(read_topics(bag))
     if clock:

@@ -13,8 +13,8 @@ import numpy as np
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.plan import Plan
 
-from .control import ControllerConfig, WalkingController
-from .plant import Plant, PlantConfig
+from biped_controller.control.law import ControllerConfig, WalkingController
+from biped_controller.sim.plant import Plant, PlantConfig
 
 
 @dataclass

@@ -29,13 +29,11 @@ from typing import Dict, Iterable, List, Optional
 def _child(argv: Optional[List[str]] = None) -> int:
     import argparse
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.task import Future
 
-    from .recorder_node import RecorderNode
+    from biped_controller.nodes.recorder_node import RecorderNode
+    from biped_planner.ros.runtime import ros_context, spin_until
 
     ap = argparse.ArgumentParser(prog="recorder_process")
     ap.add_argument("--output", required=True, help="the bag folder")
@@ -52,11 +50,9 @@ def _child(argv: Optional[List[str]] = None) -> int:
 
     # our own SIGINT/SIGTERM handling: the first one finishes the bag, later ones (a terminal's
     # Ctrl-C reaches the demo and this child; the demo then asks again) must not interrupt that
-    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    try:
+    with ros_context(signals=False) as context:
         try:
-            node = RecorderNode(parameter_overrides=[
+            node = RecorderNode(context=context, parameter_overrides=[
                 Parameter("output", value=a.output), Parameter("compression", value=a.compression),
                 Parameter("discovery_period_s", value=float(a.discovery_period))])
         except (OSError, ValueError) as exc:              # bad output or parameters: say why
@@ -75,7 +71,7 @@ def _child(argv: Optional[List[str]] = None) -> int:
             requests.put({"cmd": "stop"})                    # the parent went away
 
         threading.Thread(target=read_stdin, name="requests", daemon=True).start()
-        stopped = Future()
+        stopped = threading.Event()
 
         def serve():
             while not requests.empty():
@@ -83,8 +79,7 @@ def _child(argv: Optional[List[str]] = None) -> int:
                 if cmd == "status":
                     say({"topics": node.recorded_topics, "counts": node.message_counts()})
                 elif cmd == "stop":
-                    if not stopped.done():
-                        stopped.set_result(True)
+                    stopped.set()
                     return
                 else:
                     say({"error": f"unknown cmd {cmd!r}"})
@@ -92,27 +87,22 @@ def _child(argv: Optional[List[str]] = None) -> int:
         def on_signal(signum, _frame):
             for sig in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(sig, signal.SIG_IGN)
-            if not stopped.done():
-                stopped.set_result(True)
+            stopped.set()
 
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, on_signal)
         node.create_timer(0.02, serve)           # also wakes the executor for the signal handler
         say({"ready": True, "bag": str(node.bag_dir)})
-        ex = SingleThreadedExecutor()
-        ex.add_node(node)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
         try:
-            ex.spin_until_future_complete(stopped)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        node.close()
-        say({"closed": True, "counts": node.message_counts(), "bag": str(node.bag_dir)})
-        return 0
-    finally:
-        if node is not None:
+            spin_until(executor, stopped.is_set)
+        finally:
+            node.close()
+            say({"closed": True, "counts": node.message_counts(), "bag": str(node.bag_dir)})
+            executor.remove_node(node)
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        return 0
 
 
 # ----------------------------------------------------------------------------- parent
@@ -121,7 +111,7 @@ class RecorderProcess:
 
     def __init__(self, output: str, compression: str = "zstd"):
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "biped_controller.nodes.recorder_process", "--output", str(output),
+            [sys.executable, "-m", "biped_controller.app.recorder_process", "--output", str(output),
              "--compression", compression],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
         self._lines: "queue.Queue[Optional[str]]" = queue.Queue()

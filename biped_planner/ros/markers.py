@@ -10,7 +10,7 @@ from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .messages import chain_state_from_joint_state
+from biped_planner.ros.messages import chain_state_from_joint_state
 
 FRAME = "world"
 

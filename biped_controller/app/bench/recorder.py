@@ -62,7 +62,7 @@ def _role_main(argv: Sequence[str]) -> int:
             durability=DurabilityPolicy.VOLATILE), raw=True)
         count = lambda: state["n"]
     else:
-        from ..nodes.recorder_node import RecorderNode
+        from biped_controller.nodes.recorder_node import RecorderNode
 
         node = RecorderNode("bench_recorder", parameter_overrides=[
             Parameter("output", value=a.out), Parameter("topics", value=[a.topic]),
@@ -132,7 +132,7 @@ def _role_main(argv: Sequence[str]) -> int:
 
 # ----------------------------------------------------------------------------- the benchmark
 def _spawn(role: str, count: int, out: str, compression: str, env: dict) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "biped_controller.bags.bench", "--role", role, "--count", str(count),
+    cmd = [sys.executable, "-m", "biped_controller.app.bench.recorder", "--role", role, "--count", str(count),
            "--out", out, "--compression", compression]
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -152,7 +152,7 @@ def _result(proc: subprocess.Popen, timeout: float) -> dict:
 def _bag_count(bag: str, topic: str) -> int:
     from mcap.reader import make_reader
 
-    from .replay import bag_file
+    from biped_controller.bags.files import bag_file
 
     with open(bag_file(bag), "rb") as f:
         summary = make_reader(f, validate_crcs=True).get_summary()

@@ -12,8 +12,8 @@ from __future__ import annotations
 import statistics
 import time
 
-from .gait import GaitSpec, PlannerOptions
-from .planner import Planner
+from biped_planner.gait import GaitSpec, PlannerOptions
+from biped_planner.planner import Planner
 
 
 def _median(values):
@@ -36,7 +36,7 @@ def bench_planner(repeats: int = 5, spec: GaitSpec | None = None, out=print) -> 
             prev = planner.plan(s, warm_start=prev)
             warm.append(prev)
         results[method] = _summary(cold, warm, build, time.perf_counter() - t0)
-    from .collocation import plan_collocation
+    from biped_planner.collocation import plan_collocation
 
     fourier = planner.plan(spec, use_last=False)
     col_spec = spec.replace(method="collocation")

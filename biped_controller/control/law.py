@@ -31,7 +31,7 @@ from biped_planner.compiled import BufferedFunction
 from biped_planner.model.dynamics import B_ACT, BipedModel
 from biped_planner.plan import Plan
 
-from .reference import PhaseReference, reference_expression
+from biped_controller.control.reference import PhaseReference, reference_expression
 
 MODES = ("phase-ct", "time-pd")
 

@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from biped_controller.bags.files import BagError, bag_files
 from biped_planner.model.joints import PHYSICAL_JOINTS, physical_to_chain
 from biped_planner.model.params import ACTUATED_JOINTS
 
@@ -61,10 +62,6 @@ FIGURES = {
 }
 
 
-class BagError(ValueError):
-    """The bag cannot be read at all (no such path, no MCAP file, not MCAP)."""
-
-
 # ============================================================================ reading
 @dataclass
 class BagData:
@@ -73,32 +70,6 @@ class BagData:
     types: dict = field(default_factory=dict)         # topic -> schema name
     counts: dict = field(default_factory=dict)        # topic -> messages in the bag
     problems: list = field(default_factory=list)
-
-
-def bag_files(bag_path) -> list[Path]:
-    """The MCAP files of a bag: a rosbag2 folder (in metadata.yaml order) or one .mcap file."""
-    p = Path(bag_path)
-    if not p.exists():
-        raise BagError(f"bag: no such file or folder: {p}")
-    if p.is_file():
-        return [p]
-    files = []
-    meta = p / "metadata.yaml"
-    if meta.exists():
-        try:
-            import yaml
-
-            info = (yaml.safe_load(meta.read_text()) or {}).get("rosbag2_bagfile_information", {})
-            files = [p / f for f in info.get("relative_file_paths", []) if (p / f).exists()]
-        except Exception:                       # a broken metadata.yaml: fall back to the folder
-            files = []
-    if not files:
-        files = sorted(p.glob("*.mcap"))
-    if not files:
-        other = sorted(x.name for x in p.iterdir() if x.suffix in (".db3", ".sqlite3"))
-        hint = f" (found {', '.join(other)}: sqlite3 storage is not supported, record with -s mcap)" if other else ""
-        raise BagError(f"bag: no .mcap file in {p}{hint}")
-    return files
 
 
 def read_bag(bag_path, topics=TOPICS) -> BagData:
@@ -268,7 +239,7 @@ def _messages_helpers():
     """plan_from_msg / chain_state_from_joint_state (their module imports the biped_msgs
     Python package, not rclpy); None when that package is not importable."""
     try:
-        from biped_planner.nodes.messages import chain_state_from_joint_state, plan_from_msg
+        from biped_planner.ros.messages import chain_state_from_joint_state, plan_from_msg
     except ImportError:
         return None, None
     return plan_from_msg, chain_state_from_joint_state

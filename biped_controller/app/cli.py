@@ -133,20 +133,20 @@ def _cmd_figures(args) -> int:
 
 def _cmd_bench(args) -> int:
     if args.what == "planner":
-        from biped_planner.bench import bench_planner
+        from biped_controller.app.bench.planner import bench_planner
 
         if args.repeats < 1:
             raise UsageError(f"repeats: must be >= 1, got {args.repeats}")
         bench_planner(repeats=args.repeats, out=lambda line: sys.stdout.write(line + "\n"))
         return 0
     if args.what == "recorder":
-        from .bags.bench import bench_recorder
+        from biped_controller.app.bench.recorder import bench_recorder
 
         res = bench_recorder(rates=args.rates, duration_s=args.duration,
                              print_fn=lambda line: sys.stdout.write(line + "\n"))
         return 0 if res["sustained"] else 1
     if args.what == "replay":
-        from .bags.replay_timing import bench_replay
+        from biped_controller.app.bench.replay import bench_replay
 
         if not args.bag:
             raise UsageError("replay: give the bag to replay: biped bench replay --bag BAG")
@@ -158,7 +158,7 @@ def _cmd_bench(args) -> int:
                            print_fn=lambda line: sys.stdout.write(line + "\n"))
         return 0 if not any(r["lost"] for r in res["runs"]) else 1
     if args.what == "loop":
-        from .bench import bench_loop
+        from biped_controller.app.bench.loop import bench_loop
 
         bench_loop(steps=args.steps, out=lambda line: sys.stdout.write(line + "\n"))
         return 0
@@ -170,7 +170,7 @@ def _cmd_demo(args) -> int:
 
     import numpy as np
 
-    from .demo import DemoConfig, demo_environment, run_demo, summary_lines, write_json
+    from biped_controller.app.demo import DemoConfig, demo_environment, run_demo, summary_lines, write_json
 
     for name in ("stride", "period", "push", "mass_scale"):
         v = getattr(args, name)
@@ -210,7 +210,7 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_analyze(args) -> int:
-    from .analysis import BagError, analyze_bag, summary_lines
+    from biped_controller.analysis import BagError, analyze_bag, summary_lines
 
     try:
         report = analyze_bag(args.bag, args.out)
@@ -223,15 +223,15 @@ def _cmd_analyze(args) -> int:
 
 
 def _cmd_bag(args) -> int:
-    from .bags.recover import main as recover_main
+    from biped_controller.bags.recover import main as recover_main
 
     return recover_main(list(args.args))
 
 
 def _cmd_replay(args) -> int:
-    from .nodes.replay_node import cli
+    from biped_controller.app.replay import main as replay_main
 
-    return cli(list(args.args))
+    return replay_main(list(args.args))
 
 
 # ----------------------------------------------------------------------------- nodes
@@ -250,8 +250,7 @@ def _cmd_node(args) -> int:
     import importlib
 
     module = importlib.import_module(NODES[args.name])
-    module.main([sys.argv[0]] + list(args.ros_args))
-    return 0
+    return module.main([sys.argv[0]] + list(args.ros_args))
 
 
 # ----------------------------------------------------------------------------- main

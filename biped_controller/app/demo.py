@@ -5,7 +5,7 @@ context of their own). The plant runs in lockstep, so the run is deterministic. 
 line per step. The summary (and ``--json``) reports steps walked, falls, RMS tracking error
 per joint, the dominant eigenvalue of the nominal loop's step-to-step map (finite differences,
 without ROS), sim and wall time, and the plans used. With a bag, the recorder runs in a child
-process (:mod:`biped_controller.nodes.recorder_process`) and the start-up plan waits until it
+process (:mod:`biped_controller.app.recorder_process`) and the start-up plan waits until it
 has matched every publisher.
 """
 from __future__ import annotations
@@ -51,10 +51,11 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     from rclpy.signals import SignalHandlerOptions
 
     from biped_planner.nodes.planner_node import PlannerNode
-    from biped_planner.nodes.runtime import RELIABLE, counted_publisher
+    from biped_planner.ros.qos import RELIABLE
+    from biped_planner.ros.runtime import counted_publisher
 
-    from .nodes.controller_node import ControllerNode
-    from .nodes.plant_node import PlantNode
+    from biped_controller.nodes.controller_node import ControllerNode
+    from biped_controller.nodes.plant_node import PlantNode
 
     push_time = cfg.push_time_s if cfg.push_time_s is not None else 4.5 * cfg.period_s
     context = rclpy.Context()
@@ -78,8 +79,8 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     bag_dir = None
     try:
         if cfg.bag_dir is not None:
-            from .bags.writer import check_new_bag_folder, default_bag_name
-            from .nodes.recorder_process import RecorderProcess
+            from biped_controller.bags.writer import check_new_bag_folder, default_bag_name
+            from biped_controller.app.recorder_process import RecorderProcess
 
             bag = check_new_bag_folder(cfg.bag_dir or Path("runs") / default_bag_name())  # fail early
             # its own process (started first: it imports rclpy while we build the nodes)
@@ -198,14 +199,14 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     if result["interrupted"]:
         return result                   # Ctrl-C: no analysis, no eigenvalue
     if "bag" in result and cfg.analyze:
-        from .analysis import analyze_bag
+        from biped_controller.analysis import analyze_bag
 
         out = Path(str(result["bag"]).rstrip("/") + "_analysis")
         report = analyze_bag(result["bag"], out)
         result["analysis"] = {"dir": str(out), "steps": report["steps"], "figures": report["figures"]}
         progress(f"analysis of the bag: {out}/report.md")
     if cfg.eigenvalue and plan is not None:
-        from .closed_loop import step_map_eigenvalue
+        from biped_controller.app.closed_loop import step_map_eigenvalue
 
         try:
             lam, _ = step_map_eigenvalue(plan)

@@ -1,0 +1,2 @@
+"""``biped bench planner|loop|recorder|replay``: commands that print measured figures, one
+module each."""

@@ -1,0 +1,69 @@
+"""``biped replay BAG [--rate X] [--loop] [--start-offset S] [--topics T ...] [--clock]
+[--delay S] [--wait-for-subscribers N]``: play a bag into the graph ($ROS_DOMAIN_ID) with the
+replay node, print what was published."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from biped_controller.nodes.replay_node import ReplayNode
+from biped_planner.checks import arg_type, integer, number
+from biped_planner.ros.runtime import ros_context, spin_until
+
+
+def parser() -> argparse.ArgumentParser:
+    """The command's arguments (the replay node's parameters under their CLI names)."""
+    ap = argparse.ArgumentParser(prog="biped replay",
+                                 description="play a rosbag2 MCAP bag into the graph")
+    ap.add_argument("bag", help="bag folder or .mcap file")
+    ap.add_argument("--rate", type=arg_type(number, gt=0), default=1.0,
+                    help="playback speed factor")
+    ap.add_argument("--loop", action="store_true")
+    ap.add_argument("--start-offset", type=arg_type(number, ge=0), default=0.0, metavar="S",
+                    help="skip the first S seconds")
+    ap.add_argument("--topics", nargs="+", default=None, help="play only these topics")
+    ap.add_argument("--clock", action="store_true", help="publish /clock from the bag's log times")
+    ap.add_argument("--delay", type=arg_type(number, ge=0), default=0.0, metavar="S",
+                    help="wait before playing")
+    ap.add_argument("--wait-for-subscribers", type=arg_type(integer, int, ge=0), default=0,
+                    metavar="N", help="wait (10 s at most) until every topic has N subscribers")
+    return ap
+
+
+def overrides(a: argparse.Namespace) -> list[Parameter]:
+    """The replay node's parameters for the parsed arguments."""
+    out = [Parameter("bag", value=str(a.bag)), Parameter("rate", value=float(a.rate)),
+           Parameter("loop", value=bool(a.loop)),
+           Parameter("start_offset_s", value=float(a.start_offset)),
+           Parameter("clock", value=bool(a.clock)), Parameter("delay_s", value=float(a.delay)),
+           Parameter("wait_for_subscribers", value=int(a.wait_for_subscribers))]
+    if a.topics:
+        out.append(Parameter("topics", value=[str(t) for t in a.topics]))
+    return out
+
+
+def main(argv=None) -> int:
+    """Play the bag until its end (or Ctrl-C); 0 when every message was played, 1 if the
+    playback failed. A bad bag or argument raises ValueError / OSError (the CLI: exit 2)."""
+    a = parser().parse_args(argv)
+    with ros_context() as context:
+        node = ReplayNode(context=context, parameter_overrides=overrides(a))
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        try:
+            spin_until(executor, node.finished)
+        finally:
+            node.stop()
+            executor.remove_node(node)
+            node.destroy_node()
+    if node.error is not None:
+        sys.stderr.write(f"biped replay: error: {node.error}\n")
+        return 1
+    published = node.player.published
+    sys.stdout.write(f"replayed {sum(published.values())} messages from {node.player.path}\n")
+    for topic, n in sorted(published.items()):
+        sys.stdout.write(f"  {topic}: {n}\n")
+    return 0

@@ -1,0 +1,35 @@
+"""QoS profiles of the project's topics, and rosbag2's QoS rules for recording and playback."""
+from __future__ import annotations
+
+from typing import Sequence
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: Latched topics (the plan in force, the robot description): late joiners get the last one.
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Reliable, volatile, depth 10: requests, answers, the lockstep state and commands.
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def recording_qos(offered: Sequence[QoSProfile], depth: int) -> QoSProfile:
+    """A recording subscription's QoS, adapted to all offers (rosbag2's
+    adapt_request_to_offers): reliable if every publisher is, transient_local if every
+    publisher is (so latched topics are recorded), else best effort / volatile."""
+    reliable = bool(offered) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = bool(offered) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                    for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=max(1, int(depth)),
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def playback_qos(reliable: bool, transient_local: bool, depth: int) -> QoSProfile:
+    """A playback publisher's QoS (see :func:`biped_controller.bags.replay.replay_qos`)."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=max(1, int(depth)),
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local
+        else DurabilityPolicy.VOLATILE)

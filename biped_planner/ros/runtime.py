@@ -1,0 +1,105 @@
+"""The one node lifecycle of the project: a context of its own, nodes, spinning, shutdown.
+
+- :func:`ros_context` -- an initialised rclpy context (optionally on a given domain, with or
+  without rclpy's signal handlers), shut down on exit;
+- :func:`spin_until` -- spin an executor until a condition holds, a timeout, Ctrl-C or
+  shutdown;
+- :func:`run_node` -- the ``main`` of every node executable: a bad parameter (the node's
+  constructor raises ValueError or OSError naming it) is one line on stderr and exit code 2,
+  not a traceback; the node spins until Ctrl-C / SIGTERM or until its ``finished()`` says so;
+  it is destroyed (its ``destroy_node`` finishes what it writes) before the context goes.
+
+Everything that runs ROS in this project (node executables, ``biped demo``, the recorder
+child, the benchmarks, the tests) goes through these three.
+"""
+from __future__ import annotations
+
+import contextlib
+import re
+import sys
+import time
+from typing import Callable, Iterator, Optional, Sequence
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+#: Exit code of a node executable started with a bad parameter.
+EXIT_BAD_PARAMETER = 2
+
+
+@contextlib.contextmanager
+def ros_context(args: Optional[Sequence[str]] = None, *, domain_id: Optional[int] = None,
+                signals: bool = False) -> Iterator[Context]:
+    """A fresh rclpy context, initialised with ``args`` (ROS arguments, e.g. ``sys.argv``) on
+    ``domain_id`` (None: ``$ROS_DOMAIN_ID``). ``signals=True`` installs rclpy's SIGINT/SIGTERM
+    handlers (they shut the context down: what a node executable wants); False (default, as
+    rclpy does for a context of its own) leaves the signals to the process: Ctrl-C is a
+    KeyboardInterrupt. Shut down on exit."""
+    context = Context()
+    rclpy.init(args=list(args) if args is not None else [], context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.ALL if signals
+               else SignalHandlerOptions.NO)
+    try:
+        yield context
+    finally:
+        if context.ok():
+            rclpy.shutdown(context=context)
+
+
+def spin_until(executor: Executor, done: Callable[[], bool] = lambda: False,
+               timeout_s: Optional[float] = None, period_s: float = 0.05) -> bool:
+    """Spin ``executor`` until ``done()``; returns ``done()`` -- False after ``timeout_s``, on
+    Ctrl-C or when the context shuts down (SIGINT/SIGTERM with rclpy's handlers)."""
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    try:
+        while executor.context.ok() and not done():
+            if deadline is not None and time.monotonic() > deadline:
+                break
+            executor.spin_once(timeout_sec=period_s)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return False
+    return done()
+
+
+def executable_name(node_class) -> str:
+    """``PlantNode`` -> ``plant_node`` (the executable's name in messages)."""
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", node_class.__name__).lower()
+
+
+def run_node(node_class, args: Optional[Sequence[str]] = None, **node_kwargs) -> int:
+    """Entry point of a node executable; returns its exit code.
+
+    ``args``: the command line (default ``sys.argv``: ``--ros-args -p key:=value ...``).
+    Exit code: 2 for a bad parameter (one line ``<executable>: error: <why>``), else the
+    node's ``exit_code`` attribute if it has one (0 otherwise). A node with a ``finished()``
+    method (e.g. replay) ends when it returns True."""
+    with ros_context(sys.argv if args is None else args, signals=True) as context:
+        try:
+            node = node_class(context=context, **node_kwargs)
+        except (ValueError, OSError) as exc:
+            sys.stderr.write(f"{executable_name(node_class)}: error: {exc}\n")
+            return EXIT_BAD_PARAMETER
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        try:
+            spin_until(executor, getattr(node, "finished", lambda: False))
+        finally:
+            executor.remove_node(node)
+            node.destroy_node()
+        return int(getattr(node, "exit_code", 0))
+
+
+def counted_publisher(node, counts, msg_type, topic: str, qos):
+    """A publisher that counts what it sends in ``counts[topic]`` (the publishing side's
+    message counts, which a bag can be checked against)."""
+    pub = node.create_publisher(msg_type, topic, qos)
+    send = pub.publish
+
+    def publish(msg):
+        counts[topic] += 1
+        send(msg)
+
+    pub.publish = publish
+    return pub
