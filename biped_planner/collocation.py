@@ -64,8 +64,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .constraints import stack_constraints
 from .compiled import compile_functions
+from .constraints import stack_constraints
 from .gait import GaitSpec, PlannerOptions
 from .model.dynamics import BipedModel, default_model
 from .plan import Plan

@@ -21,7 +21,7 @@ import numpy as np
 from .gait import GaitSpec
 from .model.dynamics import REL_FROM_ABS, BipedModel, default_model
 from .model.ik import leg_angles
-from .model.params import ACTUATED_JOINTS, CHAIN_JOINTS
+from .model.joints import ACTUATED_JOINTS, CHAIN_JOINTS
 from .model.urdf import shipped_urdf_path
 from .trajectory import SwingPath, WaistBasis, swing_foot_state
 

@@ -54,7 +54,7 @@ class Planner:
     def plan(self, spec: GaitSpec, warm_start: Plan | None = None, use_last: bool = True) -> Plan:
         spec = spec.validated(self.model.params.leg_length_m)
         if spec.method == "collocation":
-            from .collocation import plan_collocation   # the cross-check; imports lazily
+            from .collocation import plan_collocation  # the cross-check; imports lazily
             fourier = self.plan(spec.replace(method="fourier-sqp"), warm_start, use_last)
             return plan_collocation(spec, fourier, self.model, self.options)
         try:

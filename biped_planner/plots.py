@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .model.params import CHAIN_JOINTS
+from .model.joints import CHAIN_JOINTS
 
 
 def _pyplot():

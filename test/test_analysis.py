@@ -117,8 +117,11 @@ def simulate(plan, steps: int, plant_config=None):
     from biped_controller.app.closed_loop import start_state
     from biped_controller.control.law import ControllerConfig, WalkingController
     from biped_controller.sim.plant import Plant, PlantConfig
-    from biped_planner.model.joints import PHYSICAL_JOINTS, chain_effort_to_physical
-    from biped_planner.model.params import ACTUATED_JOINTS
+    from biped_planner.model.joints import (
+        ACTUATED_JOINTS,
+        PHYSICAL_JOINTS,
+        chain_effort_to_physical,
+    )
     from biped_planner.ros.messages import plan_to_msg
 
     act = [PHYSICAL_JOINTS.index(n) for n in ("left_hip", "left_knee", "right_hip", "right_knee")]

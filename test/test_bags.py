@@ -418,10 +418,9 @@ def test_player_rate_start_offset_loop_and_clock(live_bag):
 def test_sigint_and_sigterm_finalise_and_sigkill_is_recoverable(ros_env, tmp_path):
     import rclpy
     from mcap.reader import make_reader
+    from mcap.records import Message
     from rosbags.highlevel import AnyReader
     from std_msgs.msg import String
-
-    from mcap.records import Message
 
     from biped_controller.bags.recover import recover, scan
     from biped_planner.ros.qos import RELIABLE

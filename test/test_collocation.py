@@ -19,7 +19,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from biped_planner.collocation import DEFAULT_INTERVALS, CollocationPlan, plan_collocation, transcription_for
+from biped_planner.collocation import (
+    DEFAULT_INTERVALS,
+    CollocationPlan,
+    plan_collocation,
+    transcription_for,
+)
 from biped_planner.gait import GaitSpec
 from biped_planner.model import default_model
 

@@ -1,6 +1,5 @@
 """biped_msgs: defaults of GaitRequest and CDR round trips through rclpy.serialization."""
 import pytest
-
 from biped_msgs.msg import ContactState, GaitPlan, GaitRequest, JointCommand, WalkerState
 from builtin_interfaces.msg import Duration
 from rclpy.serialization import deserialize_message, serialize_message

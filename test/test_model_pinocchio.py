@@ -4,7 +4,13 @@ import pinocchio as pin
 import pytest
 
 from biped_planner.model import CHAIN_JOINTS, default_model
-from biped_planner.model.urdf import BIPED_URDF_NAME, CHAIN_URDF_NAME, biped_urdf, chain_urdf, shipped_urdf_path
+from biped_planner.model.urdf import (
+    BIPED_URDF_NAME,
+    CHAIN_URDF_NAME,
+    biped_urdf,
+    chain_urdf,
+    shipped_urdf_path,
+)
 
 RNG = np.random.default_rng(20261213)
 

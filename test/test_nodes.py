@@ -5,6 +5,7 @@ import pytest
 
 from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
 
+
 @pytest.fixture
 def ros(domain):
     """A fresh context on a domain of its own; yields (context, executor, spin_until)."""

@@ -4,11 +4,10 @@ falls, model mismatch, impulse spreading, compiled code."""
 import numpy as np
 import pytest
 
-from biped_planner.model.dynamics import RELABEL as RELABEL_M
-
 from biped_controller.sim.plant import FALL_REASONS, Plant, PlantConfig
 from biped_planner.model import default_model
 from biped_planner.model.dynamics import ABS_FROM_REL
+from biped_planner.model.dynamics import RELABEL as RELABEL_M
 from biped_planner.model.joints import chain_to_physical
 
 H = 2.5e-4          # the plant's default RK4 substep

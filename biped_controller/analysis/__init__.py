@@ -37,14 +37,16 @@ from pathlib import Path
 import numpy as np
 
 from biped_controller.bags.files import BagError, bag_files
-from biped_planner.model.joints import PHYSICAL_JOINTS, physical_to_chain
-from biped_planner.model.params import ACTUATED_JOINTS
+from biped_planner.model.joints import (
+    ACTUATED_JOINTS,
+    ACTUATED_PHYSICAL,
+    PHYSICAL_JOINTS,
+    actuated_to_chain,
+    physical_to_chain,
+)
 
 __all__ = ["analyze_bag", "read_bag", "bag_files", "summary_lines", "BagError", "BagData",
            "TOPICS", "FIGURES", "ACTUATED_PHYSICAL"]
-
-#: Physical actuated joints in the JointCommand order (the controller node's).
-ACTUATED_PHYSICAL = ("left_hip", "left_knee", "right_hip", "right_knee")
 
 T_JOINTS, T_CONTACT, T_COMMAND, T_WALKER, T_PLAN = (
     "/joint_states", "/biped/contact", "/biped/command", "/biped/walker_state", "/biped/gait_plan")
@@ -225,14 +227,6 @@ def _walker_series(entries):
 def _at_or_before(ns_ref, ns):
     """Index of the last ns_ref <= ns (-1: none), vectorised over ns."""
     return np.searchsorted(ns_ref, ns, side="right") - 1
-
-
-def _actuated_to_chain(values4, leg) -> np.ndarray:
-    """Chain actuated values (4) from ACTUATED_PHYSICAL values for a stance leg."""
-    full = np.zeros(6)
-    for name, v in zip(ACTUATED_PHYSICAL, values4):
-        full[PHYSICAL_JOINTS.index(name)] = v
-    return physical_to_chain(full, leg)[1:5]
 
 
 def _messages_helpers():
@@ -518,7 +512,7 @@ class _Context:
                 for i in np.flatnonzero(exact):
                     leg = self.chain["leg"][k[i]]
                     if leg in ("left", "right"):
-                        u[i] = _actuated_to_chain(self.cmd["effort"][i], leg)
+                        u[i] = actuated_to_chain(self.cmd["effort"][i], leg)
                 rates = np.where(exact[:, None], self.chain["qd"][k, 1:5], math.nan)
                 good = np.isfinite(u).all(axis=1) & np.isfinite(rates).all(axis=1)
                 return (f"{T_COMMAND} effort (held over each control period) x measured rates of {T_JOINTS}",
@@ -628,7 +622,7 @@ class _Context:
             if self.contact is not None:
                 j = int(_at_or_before(self.contact["ns"], int(cmd["ns"][k])))
                 if j >= 0:
-                    c = _actuated_to_chain(du, self.contact["leg"][j])
+                    c = actuated_to_chain(du, self.contact["leg"][j])
                     du_chain.append(c.tolist())
                     if plan and len(plan["impulse_torques"]) == 4:
                         du_err.append(float(np.max(np.abs(c - np.array(plan["impulse_torques"])))))

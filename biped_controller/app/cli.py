@@ -12,7 +12,6 @@ from pathlib import Path
 
 from biped_planner.gait import PlannerOptions
 
-
 EXIT_BAD_INPUT = 2
 
 
@@ -170,7 +169,13 @@ def _cmd_demo(args) -> int:
 
     import numpy as np
 
-    from biped_controller.app.demo import DemoConfig, demo_environment, run_demo, summary_lines, write_json
+    from biped_controller.app.demo import (
+        DemoConfig,
+        demo_environment,
+        run_demo,
+        summary_lines,
+        write_json,
+    )
 
     for name in ("stride", "period", "push", "mass_scale"):
         v = getattr(args, name)

@@ -10,11 +10,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from biped_planner.model.dynamics import BipedModel
-from biped_planner.plan import Plan
-
 from biped_controller.control.law import ControllerConfig, WalkingController
 from biped_controller.sim.plant import Plant, PlantConfig
+from biped_planner.model.dynamics import BipedModel
+from biped_planner.plan import Plan
 
 
 @dataclass

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from biped_planner.model.params import ACTUATED_JOINTS
+from biped_planner.model.joints import ACTUATED_JOINTS
 
 
 @dataclass
@@ -50,12 +50,11 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
 
+    from biped_controller.nodes.controller_node import ControllerNode
+    from biped_controller.nodes.plant_node import PlantNode
     from biped_planner.nodes.planner_node import PlannerNode
     from biped_planner.ros.qos import RELIABLE
     from biped_planner.ros.runtime import counted_publisher
-
-    from biped_controller.nodes.controller_node import ControllerNode
-    from biped_controller.nodes.plant_node import PlantNode
 
     push_time = cfg.push_time_s if cfg.push_time_s is not None else 4.5 * cfg.period_s
     context = rclpy.Context()
@@ -79,8 +78,8 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     bag_dir = None
     try:
         if cfg.bag_dir is not None:
-            from biped_controller.bags.writer import check_new_bag_folder, default_bag_name
             from biped_controller.app.recorder_process import RecorderProcess
+            from biped_controller.bags.writer import check_new_bag_folder, default_bag_name
 
             bag = check_new_bag_folder(cfg.bag_dir or Path("runs") / default_bag_name())  # fail early
             # its own process (started first: it imports rclpy while we build the nodes)

@@ -27,11 +27,10 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from biped_controller.control.reference import PhaseReference, reference_expression
 from biped_planner.compiled import BufferedFunction
 from biped_planner.model.dynamics import B_ACT, BipedModel
 from biped_planner.plan import Plan
-
-from biped_controller.control.reference import PhaseReference, reference_expression
 
 MODES = ("phase-ct", "time-pd")
 

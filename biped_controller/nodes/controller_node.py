@@ -23,24 +23,19 @@ from biped_msgs.msg import ContactState, GaitPlan, GaitRequest, JointCommand, Wa
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
+from biped_controller.control.law import ControllerConfig, WalkingController
+from biped_planner.model.dynamics import BipedModel
+from biped_planner.model.joints import ACTUATED_JOINTS, ACTUATED_PHYSICAL, actuated_to_physical
+from biped_planner.model.params import load_params
+from biped_planner.ros.messages import (
+    chain_state_from_joint_state,
+    plan_from_msg,
+    request_from_spec,
+)
+from biped_planner.ros.messages import float64_array as _f64
 from biped_planner.ros.qos import LATCHED, RELIABLE
 from biped_planner.ros.runtime import counted_publisher, run_node
-from biped_planner.model.dynamics import BipedModel
-from biped_planner.model.joints import chain_effort_to_physical, PHYSICAL_JOINTS
-from biped_planner.model.params import ACTUATED_JOINTS, load_params
-from biped_planner.ros.messages import chain_state_from_joint_state, plan_from_msg, request_from_spec
-from biped_planner.ros.messages import float64_array as _f64
-
-from biped_controller.control.law import ControllerConfig, WalkingController
-from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
-
-ACTUATED_PHYSICAL = ("left_hip", "left_knee", "right_hip", "right_knee")
-_ACT_INDEX = [PHYSICAL_JOINTS.index(n) for n in ACTUATED_PHYSICAL]
-
-
-def physical_efforts(u_chain4, stance_leg) -> np.ndarray:
-    """Actuated physical efforts (ACTUATED_PHYSICAL order) from chain efforts (4)."""
-    return chain_effort_to_physical(np.concatenate([[0.0], u_chain4]), stance_leg)[_ACT_INDEX]
 
 
 class ControllerNode(Node):
@@ -137,7 +132,7 @@ class ControllerNode(Node):
             self.mode, self.reason = WalkerState.MODE_STOPPED, f"robot fell: {c.fall_reason}"
         if self.controller is None or self.mode != WalkerState.MODE_WALKING:
             u = np.zeros(4) if self.controller is None else self.controller.safe_output(qd)
-            cmd.effort = _f64(physical_efforts(u, c.stance_leg))
+            cmd.effort = _f64(actuated_to_physical(u, c.stance_leg))
             cmd.switch_impulse = [0.0] * 4
             self.pub_cmd.publish(cmd)
             self._last_cmd = cmd
@@ -146,8 +141,8 @@ class ControllerNode(Node):
         if self._step_index != c.step_index:
             self._on_touchdown(t, q, qd, c)
         out = self.controller.compute(t, q, qd)
-        cmd.effort = _f64(physical_efforts(out.u, c.stance_leg))
-        cmd.switch_impulse = _f64(physical_efforts(out.du_switch, c.stance_leg))
+        cmd.effort = _f64(actuated_to_physical(out.u, c.stance_leg))
+        cmd.switch_impulse = _f64(actuated_to_physical(out.du_switch, c.stance_leg))
         self.pub_cmd.publish(cmd)
         self._last_cmd = cmd
         self.errors.append(out.error)

@@ -34,29 +34,18 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from biped_planner.ros.qos import LATCHED, RELIABLE
-from biped_planner.ros.runtime import counted_publisher, run_node
-from biped_planner.model.joints import PHYSICAL_JOINTS, physical_to_chain
+from biped_controller.sim.plant import Plant, PlantConfig
+from biped_planner.model.joints import ACTUATED_PHYSICAL, actuated_to_chain
 from biped_planner.model.urdf import biped_urdf
 from biped_planner.ros.messages import float64_array as _f64
 from biped_planner.ros.messages import plan_from_msg
-
-from biped_controller.sim.plant import Plant, PlantConfig
-from biped_controller.nodes.controller_node import ACTUATED_PHYSICAL
-
+from biped_planner.ros.qos import LATCHED, RELIABLE
+from biped_planner.ros.runtime import counted_publisher, run_node
 
 
 def stamp_of(t: float) -> Time:
     ns = int(round(t * 1e9))
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def chain_from_physical_actuated(values4, stance_leg: str) -> np.ndarray:
-    """Chain actuated values (4) from [left_hip, left_knee, right_hip, right_knee]."""
-    full = np.zeros(6)
-    for name, v in zip(ACTUATED_PHYSICAL, values4):
-        full[PHYSICAL_JOINTS.index(name)] = v
-    return physical_to_chain(full, stance_leg)[1:5]
 
 
 class PlantNode(Node):
@@ -135,7 +124,7 @@ class PlantNode(Node):
         if len(msg.data) != 4 or not all(math.isfinite(x) for x in msg.data):
             self.get_logger().error("effort command: need 4 finite values [left_hip, left_knee, right_hip, right_knee]")
             return
-        self._u = chain_from_physical_actuated(msg.data, self.plant.stance_leg)
+        self._u = actuated_to_chain(msg.data, self.plant.stance_leg)
         self._du = np.zeros(4)
 
     def _chain(self, names, values) -> np.ndarray:
@@ -148,7 +137,7 @@ class PlantNode(Node):
         vals = [float(by_name[n]) for n in ACTUATED_PHYSICAL]
         if not all(math.isfinite(v) for v in vals):
             raise ValueError("non-finite value")
-        return chain_from_physical_actuated(vals, self.plant.stance_leg)
+        return actuated_to_chain(vals, self.plant.stance_leg)
 
     # ------------------------------------------------------------------ stepping
     def tick(self):

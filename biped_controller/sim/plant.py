@@ -34,8 +34,12 @@ import numpy as np
 
 from biped_planner.compiled import BufferedFunction
 from biped_planner.model.dynamics import POINT_NAMES, RELABEL, BipedModel
-from biped_planner.model.joints import (PHYSICAL_JOINTS, chain_effort_to_physical,
-                                        chain_to_physical, other_leg)
+from biped_planner.model.joints import (
+    PHYSICAL_JOINTS,
+    chain_effort_to_physical,
+    chain_to_physical,
+    other_leg,
+)
 from biped_planner.model.params import RobotParams, load_params
 
 __all__ = ["PlantConfig", "Plant", "PlantEvent", "FALL_REASONS"]

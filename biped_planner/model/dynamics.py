@@ -31,7 +31,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .params import ACTUATED_JOINTS, CHAIN_JOINTS, RobotParams, load_params
+from .joints import ACTUATED_JOINTS, CHAIN_JOINTS
+from .params import RobotParams, load_params
 
 __all__ = ["BipedModel", "ImpactResult", "CHAIN_JOINTS", "ACTUATED_JOINTS",
            "ABS_FROM_REL", "REL_FROM_ABS", "RELABEL", "default_model"]

@@ -21,10 +21,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import CHAIN_JOINTS
-
+#: Chain joint names, root (stance foot) to tip (swing foot). Used by the chain URDF,
+#: the planner's trajectories and the controller.
+CHAIN_JOINTS = ("stance_ankle", "stance_knee", "stance_hip", "swing_hip", "swing_knee")
+#: The four actuated chain joints (the ankle is passive), in the order of the planner's
+#: impulses and the controller's outputs.
+ACTUATED_JOINTS = CHAIN_JOINTS[1:]
 LEGS = ("left", "right")
+#: The physical joints (``biped.urdf``, ``/joint_states``).
 PHYSICAL_JOINTS = ("left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle")
+#: The four actuated physical joints, in the order of ``biped_msgs/JointCommand``.
+ACTUATED_PHYSICAL = ("left_hip", "left_knee", "right_hip", "right_knee")
+_ACTUATED_INDEX = [PHYSICAL_JOINTS.index(name) for name in ACTUATED_PHYSICAL]
 
 
 def other_leg(leg: str) -> str:
@@ -84,5 +92,22 @@ def chain_effort_to_physical(u_chain, stance_leg: str) -> np.ndarray:
     return out if stance_leg == "left" else np.concatenate([out[3:], out[:3]])
 
 
-__all__ = ["LEGS", "PHYSICAL_JOINTS", "CHAIN_JOINTS", "other_leg", "physical_matrix",
-           "chain_to_physical", "physical_to_chain", "chain_effort_to_physical"]
+def actuated_to_physical(values4, stance_leg: str) -> np.ndarray:
+    """ACTUATED_PHYSICAL values from the four actuated chain values (ACTUATED_JOINTS order).
+
+    On the actuated joints the map is a signed permutation, the same for angles, rates,
+    efforts and impulses (power-consistent, see :func:`chain_effort_to_physical`)."""
+    full = np.concatenate([[0.0], np.asarray(values4, float).reshape(4)])
+    return chain_effort_to_physical(full, stance_leg)[_ACTUATED_INDEX]
+
+
+def actuated_to_chain(values4, stance_leg: str) -> np.ndarray:
+    """The four actuated chain values from ACTUATED_PHYSICAL values (the inverse map)."""
+    full = np.zeros(6)
+    full[_ACTUATED_INDEX] = np.asarray(values4, float).reshape(4)
+    return physical_to_chain(full, stance_leg)[1:5]
+
+
+__all__ = ["LEGS", "PHYSICAL_JOINTS", "CHAIN_JOINTS", "ACTUATED_JOINTS", "ACTUATED_PHYSICAL",
+           "other_leg", "physical_matrix", "chain_to_physical", "physical_to_chain",
+           "chain_effort_to_physical", "actuated_to_physical", "actuated_to_chain"]

@@ -18,11 +18,8 @@ from typing import Any, Mapping
 
 import yaml
 
-#: Chain joint names, root (stance foot) to tip (swing foot). Used by the chain URDF,
-#: the planner's trajectories and the controller.
-CHAIN_JOINTS = ("stance_ankle", "stance_knee", "stance_hip", "swing_hip", "swing_knee")
-#: The four actuated chain joints (the ankle is passive).
-ACTUATED_JOINTS = CHAIN_JOINTS[1:]
+from .joints import ACTUATED_JOINTS
+
 #: Link kinds in chain order (paper's links 1..5).
 CHAIN_LINK_KINDS = ("shank", "thigh", "torso", "thigh", "shank")
 LINK_KINDS = ("shank", "thigh", "torso")

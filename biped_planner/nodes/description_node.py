@@ -6,15 +6,13 @@ Run: ``ros2 run biped_locomotion description_node`` or ``biped node description`
 """
 from __future__ import annotations
 
-
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from biped_planner.ros.qos import LATCHED
-from biped_planner.ros.runtime import run_node
 from biped_planner.model.params import load_params
 from biped_planner.model.urdf import biped_urdf, chain_urdf
-
+from biped_planner.ros.qos import LATCHED
+from biped_planner.ros.runtime import run_node
 
 
 class DescriptionNode(Node):

@@ -27,16 +27,14 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from biped_planner.ros.qos import LATCHED, RELIABLE
-from biped_planner.ros.runtime import counted_publisher, run_node
 from biped_planner.gait import GaitSpec, GaitSpecError, PlannerOptions
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.params import load_params
 from biped_planner.planner import Planner
-
 from biped_planner.ros.markers import robot_markers
 from biped_planner.ros.messages import SPEC_FIELDS, failure_msg, plan_to_msg, spec_from_request
-
+from biped_planner.ros.qos import LATCHED, RELIABLE
+from biped_planner.ros.runtime import counted_publisher, run_node
 
 
 class PlannerNode(Node):

@@ -15,8 +15,7 @@ from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from biped_planner.gait import GaitSpec
-from biped_planner.model.joints import PHYSICAL_JOINTS, physical_to_chain
-from biped_planner.model.params import CHAIN_JOINTS
+from biped_planner.model.joints import CHAIN_JOINTS, PHYSICAL_JOINTS, physical_to_chain
 from biped_planner.plan import Plan
 from biped_planner.trajectory import SwingPath
 

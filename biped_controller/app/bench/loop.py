@@ -9,10 +9,9 @@ from pathlib import Path
 
 
 def bench_loop(steps: int = 10, out=print) -> dict:
-    from biped_planner.planner import plan_gait
-
     from biped_controller.app.closed_loop import run_loop
     from biped_controller.app.demo import DemoConfig, demo_environment, run_demo
+    from biped_planner.planner import plan_gait
 
     demo_environment()
     plan = plan_gait()

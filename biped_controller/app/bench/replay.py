@@ -46,9 +46,9 @@ def replay_into_recorder(bag, out_dir, topics: Optional[Sequence[str]] = None, r
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
+    from biped_controller.bags.replay import read_topics
     from biped_controller.nodes.recorder_node import RecorderNode
     from biped_controller.nodes.replay_node import ReplayNode
-    from biped_controller.bags.replay import read_topics
 
     names = list(topics) if topics else sorted(read_topics(bag))
     if clock:
