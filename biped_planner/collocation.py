@@ -68,7 +68,7 @@ from .compiled import compile_functions
 from .constraints import stack_constraints
 from .gait import GaitSpec, PlannerOptions
 from .model.dynamics import BipedModel, default_model
-from .plan import Plan
+from .plan import Multipliers, Plan
 from .trajectory import SwingPath, swing_foot_state
 
 __all__ = ["plan_collocation", "CollocationPlan", "CollocationTranscription", "transcription_for",
@@ -591,5 +591,5 @@ def plan_collocation(spec: GaitSpec, fourier_plan: Plan, model: BipedModel | Non
     dense = plan._evaluate_all(plan.sample_times(1000.0))
     plan.com_height_range_m = float(np.ptp(dense["com"][:, 1]))
     plan.max_abs_ankle_torque = float(np.max(np.abs(dense["ankle_kinematic"])))
-    plan._multipliers = (out.lam_x, out.lam_g, p[P_FSCALE])
+    plan.multipliers = Multipliers(out.lam_x, out.lam_g, float(p[P_FSCALE]))
     return plan

@@ -1,6 +1,9 @@
 """What is asked of the planner: the gait parameters of one request, validated.
 
-:class:`GaitSpec` mirrors ``biped_msgs/GaitRequest`` (same names, units and defaults).
+:class:`GaitSpec` is the one source of the gait defaults: the command line, the demo, the
+launch file and the planner node's parameters take theirs from it. It mirrors
+``biped_msgs/GaitRequest`` (same names, units and defaults: the .msg defaults are the wire
+contract, and a test keeps ``spec_from_request(GaitRequest()) == GaitSpec()``).
 :meth:`GaitSpec.validated` raises :class:`GaitSpecError` whose message starts with the
 offending field (``period_s: must be > 0, got -1.0``), so a CLI can print it as one line and a
 node can answer the request with it and keep running.
@@ -8,14 +11,21 @@ node can answer the request with it and keep running.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
+
+from . import checks
 
 METHODS = ("fourier-sqp", "fourier-ipopt", "collocation")
 TORSO_MODES = ("exact", "linear")
+#: The most Fourier modes a request may ask for.
+MAX_MODES = 8
+#: The fewest Chebyshev-Lobatto intervals of the torso BVP.
+MIN_NODES = 8
+#: The SQP's Hessian: Gauss-Newton, the modelled exact one, or Gauss-Newton first then exact.
+HESSIANS = ("gauss-newton", "exact", "hybrid")
 
 
-class GaitSpecError(ValueError):
+class GaitSpecError(checks.FieldError):
     """An invalid gait request; the message starts with the field name."""
 
 
@@ -51,6 +61,27 @@ class PlannerOptions:
     multi_start: int = 1                  # extra perturbed starts when the first fails
     verbose: bool = False
 
+    def validated(self) -> "PlannerOptions":
+        """Check every field; raise FieldError naming the first bad one. Returns self."""
+        checks.integer("nodes", self.nodes, ge=MIN_NODES)
+        checks.integer("newton_steps", self.newton_steps, ge=0)
+        checks.number("mu", self.mu, gt=0)
+        checks.number("normal_force_margin", self.normal_force_margin, ge=0)
+        checks.number("min_ground_impulse_ns", self.min_ground_impulse_ns, ge=0)
+        checks.number("reach_max", self.reach_max, gt=0, le=1)
+        checks.number("reach_min", self.reach_min, gt=0, lt=self.reach_max)
+        checks.number("hip_height_min_m", self.hip_height_min_m, gt=0)
+        checks.number("hip_height_max_m", self.hip_height_max_m, gt=self.hip_height_min_m)
+        checks.number("torso_pitch_max_rad", self.torso_pitch_max_rad, gt=0)
+        checks.integer("max_iter", self.max_iter, ge=0)
+        checks.number("tol", self.tol, gt=0)
+        checks.number("constraint_tol", self.constraint_tol, gt=0)
+        checks.one_of("hessian", self.hessian, HESSIANS)
+        checks.integer("gauss_newton_iterations", self.gauss_newton_iterations, ge=0)
+        checks.integer("hessian_newton_steps", self.hessian_newton_steps, ge=0)
+        checks.integer("multi_start", self.multi_start, ge=0)
+        return self
+
 
 @dataclass(frozen=True)
 class GaitSpec:
@@ -67,42 +98,31 @@ class GaitSpec:
     torso: str = "exact"
     request_id: str = ""
 
-    def validated(self, leg_length_m: float = 0.4) -> "GaitSpec":
-        """Check every field; raise GaitSpecError naming the first bad one."""
-        for name in ("stride_m", "period_s", "impulse_weight", "swing_height_m", "touchdown_speed_mps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise GaitSpecError(f"{name}: must be a number, got {value!r}")
-            if not math.isfinite(value):
-                raise GaitSpecError(f"{name}: must be finite, got {value}")
-        if self.period_s <= 0:
-            raise GaitSpecError(f"period_s: must be > 0, got {self.period_s}")
-        if self.stride_m <= 0:
-            raise GaitSpecError(f"stride_m: must be > 0, got {self.stride_m}")
+    def validated(self, leg_length_m: float) -> "GaitSpec":
+        """Check every field for a robot with legs of ``leg_length_m``; raise GaitSpecError
+        naming the first bad one. Returns the spec itself."""
+        err = dict(error=GaitSpecError)
+        for name in ("stride_m", "period_s", "impulse_weight", "swing_height_m",
+                     "touchdown_speed_mps"):
+            checks.number(name, getattr(self, name), **err)
+        checks.number("period_s", self.period_s, gt=0, **err)
+        checks.number("stride_m", self.stride_m, gt=0, **err)
         if self.stride_m >= leg_length_m:
             raise GaitSpecError(f"stride_m: {self.stride_m} m is beyond the legs' reach "
                                 f"(both feet on the ground need stride < {leg_length_m:.3g} m)")
-        if self.impulse_weight < 0:
-            raise GaitSpecError(f"impulse_weight: must be >= 0, got {self.impulse_weight}")
-        if self.swing_height_m <= 0 or self.swing_height_m >= 0.5 * leg_length_m:
-            raise GaitSpecError(f"swing_height_m: must be in (0, {0.5 * leg_length_m:.3g}) m, "
-                                f"got {self.swing_height_m}")
-        if self.touchdown_speed_mps < 0:
-            raise GaitSpecError(f"touchdown_speed_mps: must be >= 0, got {self.touchdown_speed_mps}")
-        if isinstance(self.modes, bool) or not isinstance(self.modes, int) or self.modes < 1:
-            raise GaitSpecError(f"modes: must be an integer >= 1, got {self.modes!r}")
-        if self.modes > 8:
-            raise GaitSpecError(f"modes: at most 8 supported, got {self.modes}")
-        if self.method not in METHODS:
-            raise GaitSpecError(f"method: unknown {self.method!r} (one of {', '.join(METHODS)})")
-        if self.torso not in TORSO_MODES:
-            raise GaitSpecError(f"torso: unknown {self.torso!r} (one of {', '.join(TORSO_MODES)})")
-        if not isinstance(self.use_impulse, bool):
-            raise GaitSpecError(f"use_impulse: must be true or false, got {self.use_impulse!r}")
+        checks.number("impulse_weight", self.impulse_weight, ge=0, **err)
+        checks.number("swing_height_m", self.swing_height_m, gt=0, lt=0.5 * leg_length_m, **err)
+        checks.number("touchdown_speed_mps", self.touchdown_speed_mps, ge=0, **err)
+        checks.integer("modes", self.modes, ge=1, le=MAX_MODES, **err)
+        checks.one_of("method", self.method, METHODS, **err)
+        checks.one_of("torso", self.torso, TORSO_MODES, **err)
+        checks.flag("use_impulse", self.use_impulse, **err)
         return self
 
     def replace(self, **changes) -> "GaitSpec":
+        """A copy with the given fields changed (not validated)."""
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
+        """The fields as a dict (the JSON ``request``)."""
         return dataclasses.asdict(self)

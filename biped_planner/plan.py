@@ -14,6 +14,7 @@ import functools
 import json
 import math
 from dataclasses import asdict, dataclass, field
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -40,8 +41,9 @@ class PlanEvaluator:
         alpha, beta = ca.SX.sym("alpha", nb), ca.SX.sym("beta", nb)
         swing = ca.SX.sym("swing", len(SwingPath.PARAM_NAMES))
         coeffs = ca.SX.sym("torso", n_torso_coeffs)
-        S, tf, a = swing[0], swing[1], swing[4]
-        k = swing[3] * tf
+        slot = SwingPath.PARAM_NAMES.index
+        S, tf, a = swing[slot("stride_m")], swing[slot("period_s")], swing[slot("bump_m")]
+        k = swing[slot("touchdown_speed_mps")] * tf
         terms = WaistBasis(modes, 1.0).terms(s, 0, lib=ca)
         hip = ca.vertcat(S * s + ca.dot(alpha, ca.vertcat(*terms)), ca.dot(beta, ca.vertcat(*terms)))
         (fx, fz), _, _ = swing_foot_state(s, S, 1.0, a, k)      # positions in s; derivatives by AD
@@ -80,8 +82,18 @@ class PlanEvaluator:
         return {name: np.asarray(v, float).T for name, v in zip(names, out)}
 
 
+class Multipliers(NamedTuple):
+    """The solver's multipliers at a solution, for a warm start of the same problem: bounds
+    (``lam_x``), constraints (``lam_g``) and the objective scale they belong to."""
+
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    objective_scale: float
+
+
 @functools.lru_cache(maxsize=16)
 def evaluator_for(model: BipedModel, modes: int, n_torso_coeffs: int) -> PlanEvaluator:
+    """The evaluator of plans with this model, modes and torso size (built once, cached)."""
     return PlanEvaluator(model, modes, n_torso_coeffs)
 
 
@@ -115,13 +127,18 @@ class Plan:
     com_height_range_m: float = math.nan
     solver_status: str = ""
     model: BipedModel | None = field(default=None, repr=False, compare=False)
+    #: the solver's multipliers (None: not solved here, e.g. a plan read from a message)
+    multipliers: Multipliers | None = field(default=None, repr=False, compare=False)
 
     # ------------------------------------------------------------------ evaluation
     @property
     def period_s(self) -> float:
+        """The step period t_f (s)."""
         return self.spec.period_s
 
     def evaluator(self) -> PlanEvaluator:
+        """The exact evaluator of this plan's structure (its model, modes and torso
+        coefficients)."""
         return evaluator_for(self.model or default_model(), self.spec.modes, len(self.torso_coeffs))
 
     def evaluate(self, times) -> dict[str, np.ndarray]:
@@ -131,6 +148,7 @@ class Plan:
         return self.evaluator().evaluate(self, times)
 
     def sample_times(self, rate_hz: float = 1000.0) -> np.ndarray:
+        """Times (s) covering [0, t_f] at about ``rate_hz``, both ends included."""
         n = max(2, int(round(self.period_s * rate_hz)) + 1)
         return np.linspace(0.0, self.period_s, n)
 
@@ -148,6 +166,7 @@ class Plan:
                 "accelerations": ev["qdd"].tolist(), "efforts": ev["tau"].tolist()}
 
     def to_dict(self, rate_hz: float = 1000.0) -> dict:
+        """The plan as the JSON of ``biped plan --json`` (its trajectory sampled at ``rate_hz``)."""
         d = {
             "success": self.success, "message": self.message,
             "cost": self.cost, "cost_continuous": self.cost_continuous, "cost_impulse": self.cost_impulse,
@@ -176,10 +195,12 @@ class Plan:
         return d
 
     def to_json(self, rate_hz: float = 1000.0) -> str:
+        """The plan as JSON text (NaN and inf written as null)."""
         return json.dumps(_clean(self.to_dict(rate_hz)), indent=1)
 
     @classmethod
     def from_dict(cls, d: dict, model: BipedModel | None = None) -> "Plan":
+        """The plan a :meth:`to_dict` dict describes (evaluates like the original)."""
         spec = GaitSpec(**d["request"])
         return cls(spec=spec, success=d["success"], message=d["message"],
                    alpha=np.array(d["coefficients"]["alpha"]), beta=np.array(d["coefficients"]["beta"]),
@@ -219,4 +240,4 @@ def _clean(obj):
     return obj
 
 
-__all__ = ["Plan", "PlanEvaluator", "evaluator_for", "TORSO_SCHEME", "asdict"]
+__all__ = ["Plan", "PlanEvaluator", "Multipliers", "evaluator_for", "TORSO_SCHEME", "asdict"]

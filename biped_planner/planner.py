@@ -15,10 +15,10 @@ import time
 
 import numpy as np
 
-from .fourier_nlp import FourierTranscription, SolveOutcome, is_converged
+from .fourier_nlp import P_FSCALE, FourierTranscription, SolveOutcome, is_converged
 from .gait import GaitSpec, GaitSpecError, PlannerOptions
 from .model.dynamics import BipedModel, default_model
-from .plan import Plan
+from .plan import Multipliers, Plan
 from .trajectory import SwingPath
 
 __all__ = ["plan_gait", "Planner", "GaitSpec", "GaitSpecError", "PlannerOptions", "Plan"]
@@ -33,13 +33,15 @@ class Planner:
     def __init__(self, model: BipedModel | None = None, options: PlannerOptions | None = None,
                  progress=None):
         self.model = model or default_model()
-        self.options = options or PlannerOptions()
+        self.options = (options or PlannerOptions()).validated()
         self.progress = progress
         self._transcriptions: dict[tuple, FourierTranscription] = {}
         self._lock = threading.Lock()
         self.last_plan: Plan | None = None
 
     def transcription(self, spec: GaitSpec) -> tuple[FourierTranscription, float]:
+        """The NLP for the spec's structure (modes, impulse on/off, torso mode, solver), built on
+        first use; returns it and the build time spent now (s, 0 when it was built before)."""
         solver = "sqpmethod" if spec.method == "fourier-sqp" else "ipopt"
         key = (spec.modes, spec.use_impulse, spec.torso, solver)
         with self._lock:
@@ -52,6 +54,11 @@ class Planner:
             return self._transcriptions[key], 0.0
 
     def plan(self, spec: GaitSpec, warm_start: Plan | None = None, use_last: bool = True) -> Plan:
+        """Plan one periodic step for ``spec``: validated first (GaitSpecError names a bad
+        field), then solved from ``warm_start`` (or the last converged plan, with ``use_last``)
+        when its step geometry is the same, else from the default guess, with the multi-starts
+        after a failure. Returns a Plan; ``success`` is our own check (feasible and stationary),
+        not the solver's word."""
         spec = spec.validated(self.model.params.leg_length_m)
         if spec.method == "collocation":
             from .collocation import plan_collocation  # the cross-check; imports lazily
@@ -70,12 +77,12 @@ class Planner:
         for x0, lam in starts:
             attempts += 1
             if lam is not None:                     # same problem: keep its objective scaling
-                p[5] = lam[2]
+                p[P_FSCALE] = lam.objective_scale
             else:
                 ev0 = tr.evaluate(x0, p)
                 j0 = float(ev0["J_L"].item() + ev0["J_H"].item())
-                p[5] = 1.0 / max(j0, 1e-6) if math.isfinite(j0) else 1.0
-            outcome = tr.solve(x0, p, *(lam[:2] if lam else (None, None)))
+                p[P_FSCALE] = 1.0 / max(j0, 1e-6) if math.isfinite(j0) else 1.0
+            outcome = tr.solve(x0, p, *((lam.lam_x, lam.lam_g) if lam else (None, None)))
             total_time += outcome.solve_time_s
             iterations += max(outcome.iterations, 0)
             if self._converged(outcome):
@@ -97,7 +104,7 @@ class Planner:
         # any case, so warm starts are used only for the same step geometry (e.g. another W).
         if warm is not None and warm.success and geometry(warm.spec) == geometry(spec):
             same = warm.spec.replace(request_id="") == spec.replace(request_id="")
-            lam = getattr(warm, "_multipliers", None) if same else None
+            lam = warm.multipliers if same else None
             starts.append((tr.pack(warm.alpha, warm.beta), lam))
         starts.append((tr.initial_guess(spec), None))
         rng = np.random.default_rng(0)
@@ -126,7 +133,6 @@ class Planner:
         else:
             message = (f"converged in {iterations} iterations ({out.solver_status}); "
                        f"J = {J_L + J_H:.6g}, max |ankle torque| at nodes {ankle:.2g} N m")
-        com_z = None
         plan = Plan(spec=spec, success=ok, message=message,
                     alpha=ev["alpha"].ravel(), beta=ev["beta"].ravel(), swing=swing,
                     torso_coeffs=ev["torso_coeffs"].ravel(), torso_nodes=tr.K + 1,
@@ -140,7 +146,7 @@ class Planner:
                     solver_status=out.solver_status, model=self.model)
         com_z = plan.evaluate(plan.sample_times(1000.0))["com"][:, 1]
         plan.com_height_range_m = float(com_z.max() - com_z.min())
-        plan._multipliers = (out.lam_x, out.lam_g, p[5])
+        plan.multipliers = Multipliers(out.lam_x, out.lam_g, float(p[P_FSCALE]))
         return plan
 
 

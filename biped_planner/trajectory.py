@@ -85,6 +85,8 @@ class SwingPath:
 
     @classmethod
     def make(cls, stride_m, period_s, height_m, touchdown_speed_mps) -> "SwingPath":
+        """The path for a stride, period, apex height and touch-down speed (ValueError naming the
+        field that makes it impossible)."""
         k = touchdown_speed_mps * period_s
         if height_m <= 0:
             raise ValueError(f"swing_height_m: must be > 0, got {height_m}")
@@ -105,9 +107,11 @@ class SwingPath:
 
     @classmethod
     def from_params(cls, values) -> "SwingPath":
+        """The path from :meth:`params` (PARAM_NAMES order)."""
         return cls(*[float(v) for v in values])
 
     def params(self) -> list[float]:
+        """The path's numbers in PARAM_NAMES order (the NLP's and the GaitPlan's)."""
         return [self.stride_m, self.period_s, self.height_m, self.touchdown_speed_mps, self.bump_m]
 
     def evaluate(self, t):
@@ -187,6 +191,7 @@ class Chebyshev:
         return out
 
     def evaluate(self, coeffs, t, derivative: int = 0):
+        """The series with ``coeffs`` (or its d-th time derivative) at times t (s)."""
         coeffs = np.asarray(coeffs, float)
         s = 2.0 * np.asarray(t, float) / self.period_s - 1.0
         c = npcheb.chebder(coeffs, derivative) if derivative else coeffs

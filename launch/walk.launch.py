@@ -1,13 +1,13 @@
 """Walk the biped with the three nodes as separate processes (full ROS 2 installs).
 
-    ros2 launch biped_locomotion walk.launch.py [stride_m:=0.2] [period_s:=0.6] [mode:=phase-ct]
+    ros2 launch biped_locomotion walk.launch.py [stride_m:=M] [period_s:=S] [mode:=phase-ct]
                                                 [mass_scale:=1.0] [push_ns:=0.0] [push_time_s:=-1.0]
                                                 [record:=true] [bag:=DIR]
 
 The plant runs in lockstep with the controller (deterministic); the planner plans the default
-gait (or the given stride and period) at start-up, and the plant starts from that plan. With
-record (default) recorder_node writes every topic to the bag folder ``bag`` (default
-rosbag2_<date>-<time> in the working directory). Unlike `biped demo`, launch cannot hold the
+gait (GaitSpec's stride and period unless given) at start-up, and the plant starts from that
+plan. With record (default) recorder_node writes every topic to the bag folder ``bag``
+(default rosbag2_<date>-<time> in the working directory). Unlike `biped demo`, launch cannot hold the
 planner until the recorder listens: the latched plan is always in the bag, the planner's first
 (volatile) /biped/gait_response may not be. On this machine (no launch package), `biped demo`
 runs the same nodes in one process and the recorder in a second.
@@ -19,12 +19,17 @@ from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
+from biped_controller.control.config import ControllerConfig
+from biped_planner.gait import GaitSpec
+
 
 def generate_launch_description():
+    """The three nodes and the recorder, with the gait and controller defaults of the code."""
     arg = LaunchConfiguration
-    args = [DeclareLaunchArgument("stride_m", default_value="0.2"),
-            DeclareLaunchArgument("period_s", default_value="0.6"),
-            DeclareLaunchArgument("mode", default_value="phase-ct"),
+    gait = GaitSpec()
+    args = [DeclareLaunchArgument("stride_m", default_value=str(gait.stride_m)),
+            DeclareLaunchArgument("period_s", default_value=str(gait.period_s)),
+            DeclareLaunchArgument("mode", default_value=ControllerConfig.mode),
             DeclareLaunchArgument("mass_scale", default_value="1.0"),
             DeclareLaunchArgument("push_ns", default_value="0.0"),
             DeclareLaunchArgument("push_time_s", default_value="-1.0"),

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from biped_controller.app.closed_loop import run_loop, step_map_eigenvalue
-from biped_controller.control.law import ControllerConfig
+from biped_controller.control.config import ControllerConfig
 from biped_controller.sim.plant import PlantConfig
 from biped_planner.gait import GaitSpec
 

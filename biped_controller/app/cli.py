@@ -10,7 +10,10 @@ import json
 import sys
 from pathlib import Path
 
-from biped_planner.gait import PlannerOptions
+from biped_controller.app.demo import DemoConfig
+from biped_controller.control.config import MODES
+from biped_planner.checks import arg_type, integer, number
+from biped_planner.gait import METHODS, TORSO_MODES, GaitSpec, PlannerOptions
 
 EXIT_BAD_INPUT = 2
 
@@ -67,9 +70,8 @@ def _planner_from_args(args):
     from biped_planner.model.params import load_params
     from biped_planner.planner import Planner
 
-    options = PlannerOptions(nodes=args.nodes, verbose=args.verbose, multi_start=args.multi_start)
-    if options.nodes < 8:
-        raise UsageError(f"nodes: must be >= 8, got {options.nodes}")
+    options = PlannerOptions(nodes=args.nodes, verbose=args.verbose,
+                             multi_start=args.multi_start).validated()
     model = BipedModel(load_params(args.params)) if args.params else None
     return Planner(model, options, progress=lambda msg: sys.stderr.write(f"biped plan: {msg}\n"))
 
@@ -100,18 +102,28 @@ def _cmd_plan(args) -> int:
 
 
 def _add_gait_arguments(p):
-    p.add_argument("--stride", type=float, default=0.2, metavar="M", help="step length, foothold to foothold (m)")
-    p.add_argument("--period", type=float, default=0.6, metavar="S", help="step period t_f (s)")
-    p.add_argument("--impulse-weight", type=float, default=10.0, metavar="W", help="the paper's W (1/s)")
-    p.add_argument("--modes", type=int, default=2, metavar="N", help="Fourier modes N")
-    p.add_argument("--no-impulse", action="store_true", help="drop the odd sine terms (paper's Fig. 4)")
-    p.add_argument("--swing-height", type=float, default=0.04, metavar="M", help="swing-foot apex (m)")
-    p.add_argument("--touchdown-speed", type=float, default=0.05, metavar="M/S",
+    """The request's fields (defaults: GaitSpec's) and the planner's options."""
+    d = GaitSpec()
+    p.add_argument("--stride", type=float, default=d.stride_m, metavar="M",
+                   help="step length, foothold to foothold (m)")
+    p.add_argument("--period", type=float, default=d.period_s, metavar="S",
+                   help="step period t_f (s)")
+    p.add_argument("--impulse-weight", type=float, default=d.impulse_weight, metavar="W",
+                   help="the paper's W (1/s)")
+    p.add_argument("--modes", type=int, default=d.modes, metavar="N", help="Fourier modes N")
+    p.add_argument("--no-impulse", action="store_true",
+                   help="drop the odd sine terms (paper's Fig. 4)")
+    p.add_argument("--swing-height", type=float, default=d.swing_height_m, metavar="M",
+                   help="swing-foot apex (m)")
+    p.add_argument("--touchdown-speed", type=float, default=d.touchdown_speed_mps, metavar="M/S",
                    help="downward swing-foot speed at heel strike (m/s)")
-    p.add_argument("--torso", default="exact", help="exact | linear (paper's Eq. 27)")
-    p.add_argument("--method", default="fourier-sqp", help="fourier-sqp | fourier-ipopt | collocation")
-    p.add_argument("--nodes", type=int, default=PlannerOptions.nodes, metavar="K", help="Chebyshev-Lobatto intervals")
-    p.add_argument("--multi-start", type=int, default=1, metavar="N", help="extra starts after a failure")
+    p.add_argument("--torso", default=d.torso, choices=TORSO_MODES,
+                   help="exact or linear (the paper's Eq. 27)")
+    p.add_argument("--method", default=d.method, choices=METHODS, help="the transcription")
+    p.add_argument("--nodes", type=int, default=PlannerOptions.nodes, metavar="K",
+                   help="Chebyshev-Lobatto intervals")
+    p.add_argument("--multi-start", type=int, default=PlannerOptions.multi_start, metavar="N",
+                   help="extra starts after a failure")
     p.add_argument("--params", help="robot parameter YAML (default: Table 1)")
     p.add_argument("--verbose", action="store_true", help="print the solver's iterations")
 
@@ -119,88 +131,67 @@ def _add_gait_arguments(p):
 def _cmd_figures(args) -> int:
     from biped_planner.figures import DEFAULT_WEIGHTS, make_figures
 
-    weights = tuple(float(w) for w in args.weights.split(",")) if args.weights else DEFAULT_WEIGHTS
-    if len(weights) < 1 or any(not (w >= 0) or w == float("inf") for w in weights):
-        raise UsageError(f"weights: need finite W >= 0, got {args.weights}")
-    say = lambda msg: sys.stdout.write(f"  {msg}\n")
-    result = make_figures(args.out, weights=weights, progress=say)
-    for name, path in result["files"].items():
+    weights = args.weights or DEFAULT_WEIGHTS
+    result = make_figures(args.out, weights=weights,
+                          progress=lambda msg: sys.stdout.write(f"  {msg}\n"))
+    for path in result["files"].values():
         sys.stdout.write(f"wrote {path}\n")
     sys.stdout.write(Path(result["files"]["summary_md"]).read_text())
     return 0
 
 
+def _weights(text: str) -> tuple:
+    """``--weights W1,W2,...``: finite W >= 0 (argparse type)."""
+    convert = arg_type(number, ge=0)
+    return tuple(convert(w) for w in text.split(","))
+
+
 def _cmd_bench(args) -> int:
+    say = lambda line: sys.stdout.write(line + "\n")  # noqa: E731 - the benches' printer
     if args.what == "planner":
         from biped_controller.app.bench.planner import bench_planner
 
-        if args.repeats < 1:
-            raise UsageError(f"repeats: must be >= 1, got {args.repeats}")
-        bench_planner(repeats=args.repeats, out=lambda line: sys.stdout.write(line + "\n"))
+        bench_planner(repeats=args.repeats, out=say)
         return 0
     if args.what == "recorder":
         from biped_controller.app.bench.recorder import bench_recorder
 
-        res = bench_recorder(rates=args.rates, duration_s=args.duration,
-                             print_fn=lambda line: sys.stdout.write(line + "\n"))
+        res = bench_recorder(rates=args.rates, duration_s=args.duration, print_fn=say)
         return 0 if res["sustained"] else 1
     if args.what == "replay":
         from biped_controller.app.bench.replay import bench_replay
 
         if not args.bag:
-            raise UsageError("replay: give the bag to replay: biped bench replay --bag BAG")
-        if args.repeats < 1:
-            raise UsageError(f"repeats: must be >= 1, got {args.repeats}")
-        if args.rate <= 0:
-            raise UsageError(f"rate: must be > 0, got {args.rate}")
-        res = bench_replay(args.bag, rate=args.rate, repeats=args.repeats,
-                           print_fn=lambda line: sys.stdout.write(line + "\n"))
+            raise UsageError("bag: give the bag to replay: biped bench replay --bag BAG")
+        res = bench_replay(args.bag, rate=args.rate, repeats=args.repeats, print_fn=say)
         return 0 if not any(r["lost"] for r in res["runs"]) else 1
-    if args.what == "loop":
-        from biped_controller.app.bench.loop import bench_loop
+    from biped_controller.app.bench.loop import bench_loop
 
-        bench_loop(steps=args.steps, out=lambda line: sys.stdout.write(line + "\n"))
-        return 0
-    raise UsageError(f"what: unknown benchmark {args.what!r}")
+    bench_loop(steps=args.steps, out=say)
+    return 0
 
 
 def _cmd_demo(args) -> int:
-    import math
-
-    import numpy as np
-
     from biped_controller.app.demo import (
-        DemoConfig,
         demo_environment,
+        mass_factors_for,
         run_demo,
         summary_lines,
         write_json,
     )
+    from biped_planner.model.params import load_params
 
-    for name in ("stride", "period", "push", "mass_scale"):
-        v = getattr(args, name)
-        if v is not None and not math.isfinite(v):
-            raise UsageError(f"{name}: must be finite, got {v}")
-    if args.steps < 1:
-        raise UsageError(f"steps: must be >= 1, got {args.steps}")
-    if args.mass_scale is not None and args.mass_seed is not None:
-        raise UsageError("mass_scale: give --mass-scale or --mass-seed, not both")
-    if args.mass_scale is not None:
-        if args.mass_scale <= 0:
-            raise UsageError(f"mass_scale: must be > 0, got {args.mass_scale}")
-        factors = (args.mass_scale,) * 5
-    elif args.mass_seed is not None:
-        factors = tuple(float(x) for x in np.random.default_rng(args.mass_seed).uniform(0.9, 1.1, 5))
-    else:
-        factors = (1.0,) * 5
+    factors = mass_factors_for(args.mass_scale, args.mass_seed)
+    cfg = DemoConfig(steps=args.steps, stride_m=args.stride, period_s=args.period,
+                     mass_factors=factors, push_ns=args.push, push_time_s=args.push_time,
+                     mode=args.mode, replan_stride_m=args.replan_stride,
+                     replan_at_step=args.replan_at_step, eigenvalue=not args.no_eigenvalue,
+                     bag_dir=None if args.no_bag else (args.bag or ""))
+    cfg.validated(load_params().leg_length_m)        # bad input: exit 2 before anything starts
     demo_environment()
-    cfg = DemoConfig(steps=args.steps, stride_m=args.stride, period_s=args.period, mass_factors=factors,
-                     push_ns=args.push or 0.0, push_time_s=args.push_time, mode=args.mode,
-                     replan_stride_m=args.replan_stride, replan_at_step=args.replan_at_step,
-                     eigenvalue=not args.no_eigenvalue, bag_dir=None if args.no_bag else (args.bag or ""))
-    sys.stdout.write(f"biped demo: {args.steps} steps, S = {args.stride} m, t_f = {args.period} s, "
+    sys.stdout.write(f"biped demo: {cfg.steps} steps, S = {cfg.stride_m} m, t_f = {cfg.period_s} s, "
                      f"link mass factors {[round(f, 3) for f in factors]}"
-                     + (f", push {args.push} N s" if args.push else "") + "\n")
+                     + (f", push {cfg.push_ns} N s" if cfg.push_ns else "") + "\n")
     result = run_demo(cfg, progress=lambda line: sys.stdout.write(line + "\n"))
     for line in summary_lines(result):
         sys.stdout.write(line + "\n")
@@ -215,15 +206,13 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_analyze(args) -> int:
-    from biped_controller.analysis import BagError, analyze_bag, summary_lines
+    from biped_controller.analysis import analyze_bag, summary_lines
 
-    try:
-        report = analyze_bag(args.bag, args.out)
-    except BagError as exc:
-        raise UsageError(str(exc)) from None
+    report = analyze_bag(args.bag, args.out)            # BagError (a ValueError): exit 2
     for line in summary_lines(report):
         sys.stdout.write(line + "\n")
-    sys.stdout.write(f"wrote {args.out}/report.md, report.json and {len(report['figures'])} figures\n")
+    sys.stdout.write(f"wrote {args.out}/report.md, report.json and {len(report['figures'])} "
+                     f"figures\n")
     return 0
 
 
@@ -277,34 +266,47 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("figures", help="reproduce the paper's Figs. 4-6 and the W table")
     p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--weights", metavar="W1,W2,...", help="impulse weights for Fig. 6 (default 7 values)")
+    p.add_argument("--weights", type=_weights, metavar="W1,W2,...",
+                   help="impulse weights for Fig. 6 (default 7 values)")
     p.set_defaults(func=_cmd_figures)
 
     p = sub.add_parser("bench", help="benchmarks that print measured figures")
     p.add_argument("what", choices=["planner", "loop", "recorder", "replay"])
     p.add_argument("--bag", metavar="BAG", help="replay: the bag (folder or .mcap) to replay")
-    p.add_argument("--rate", type=float, default=1.0, help="replay: playback speed factor")
-    p.add_argument("--rates", type=float, nargs="+", default=[1000.0, 2000.0, 4000.0],
-                   help="recorder: message rates (1/s)")
-    p.add_argument("--duration", type=float, default=3.0, help="recorder: seconds per rate")
-    p.add_argument("--repeats", type=int, default=5, help="planner, replay: runs per figure")
-    p.add_argument("--steps", type=int, default=10, help="loop: steps to walk")
+    p.add_argument("--rate", type=arg_type(number, gt=0), default=1.0,
+                   help="replay: playback speed factor")
+    p.add_argument("--rates", type=arg_type(number, gt=0), nargs="+",
+                   default=[1000.0, 2000.0, 4000.0], help="recorder: message rates (1/s)")
+    p.add_argument("--duration", type=arg_type(number, gt=0), default=3.0,
+                   help="recorder: seconds per rate")
+    p.add_argument("--repeats", type=arg_type(integer, int, ge=1), default=5,
+                   help="planner, replay: runs per figure")
+    p.add_argument("--steps", type=arg_type(integer, int, ge=1), default=10,
+                   help="loop: steps to walk")
     p.set_defaults(func=_cmd_bench)
 
-    p = sub.add_parser("demo", help="walk the robot: planner, controller and plant nodes in one process")
-    p.add_argument("--steps", type=int, default=20)
-    p.add_argument("--stride", type=float, default=0.2, metavar="M")
-    p.add_argument("--period", type=float, default=0.6, metavar="S")
+    p = sub.add_parser("demo", help="walk the robot: planner, controller and plant nodes "
+                       "in one process")
+    d = DemoConfig
+    p.add_argument("--steps", type=int, default=d.steps)
+    p.add_argument("--stride", type=float, default=d.stride_m, metavar="M")
+    p.add_argument("--period", type=float, default=d.period_s, metavar="S")
     p.add_argument("--json", metavar="FILE")
-    p.add_argument("--mass-scale", type=float, metavar="X", help="scale every link's mass and inertia")
-    p.add_argument("--mass-seed", type=int, metavar="K", help="seeded factor in [0.9, 1.1] per link")
-    p.add_argument("--push", type=float, metavar="N*S", help="horizontal impulse on the torso")
-    p.add_argument("--push-time", type=float, metavar="S", help="default: the middle of the 5th step")
-    p.add_argument("--mode", default="phase-ct", choices=["phase-ct", "time-pd"])
+    p.add_argument("--mass-scale", type=float, metavar="X",
+                   help="scale every link's mass and inertia")
+    p.add_argument("--mass-seed", type=int, metavar="K",
+                   help="seeded factor in [0.9, 1.1] per link")
+    p.add_argument("--push", type=float, default=d.push_ns, metavar="N*S",
+                   help="horizontal impulse on the torso")
+    p.add_argument("--push-time", type=float, metavar="S",
+                   help="default: the middle of the 5th step")
+    p.add_argument("--mode", default=d.mode, choices=MODES)
     p.add_argument("--replan-stride", type=float, metavar="M", help="request this stride mid-walk")
-    p.add_argument("--replan-at-step", type=int, default=5)
-    p.add_argument("--no-eigenvalue", action="store_true", help="skip the step-to-step map estimate")
-    p.add_argument("--bag", metavar="DIR", help="record to this bag folder (default runs/<timestamp>/)")
+    p.add_argument("--replan-at-step", type=int, default=d.replan_at_step)
+    p.add_argument("--no-eigenvalue", action="store_true",
+                   help="skip the step-to-step map estimate")
+    p.add_argument("--bag", metavar="DIR",
+                   help="record to this bag folder (default runs/<timestamp>/)")
     p.add_argument("--no-bag", action="store_true", help="do not record")
     p.set_defaults(func=_cmd_demo)
 

@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from biped_controller.control.law import ControllerConfig, WalkingController
+from biped_controller.control.config import CONTROL_PERIOD_S, ControllerConfig
+from biped_controller.control.law import WalkingController
 from biped_controller.sim.plant import Plant, PlantConfig
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.plan import Plan
@@ -18,6 +19,7 @@ from biped_planner.plan import Plan
 
 @dataclass
 class LoopResult:
+    """What one closed-loop run did (sim time in s, angles in rad, world x in m)."""
     steps: int
     fell: bool
     fall_reason: str
@@ -30,17 +32,19 @@ class LoopResult:
 
     @property
     def rms_error_rad(self) -> np.ndarray:
+        """RMS of each actuated joint's output error over the run (rad, 4)."""
         return np.sqrt(np.mean(self.errors ** 2, axis=0)) if len(self.errors) else np.full(4, np.nan)
 
 
 def start_state(plan: Plan):
+    """The plan's state at t = 0: (q, qd) of the chain (the loop's default start)."""
     ev = plan.evaluate([0.0])
     return ev["q"][0].copy(), ev["qd"][0].copy()
 
 
 def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
              controller_config: ControllerConfig | None = None, model: BipedModel | None = None,
-             control_period_s: float = 1e-3, q0=None, qd0=None, max_time_s: float | None = None,
+             control_period_s: float = CONTROL_PERIOD_S, q0=None, qd0=None, max_time_s: float | None = None,
              plant: Plant | None = None, new_plan: tuple[int, Plan] | None = None) -> LoopResult:
     """Walk ``steps`` steps (or until a fall / max_time_s) from the plan's start (or q0, qd0).
 

@@ -1,12 +1,12 @@
 """``biped demo``: planner, controller and plant nodes in one process, one executor, over topics.
 
 The nodes are the same classes ``ros2 run`` starts; here they share an executor (and a ROS
-context of their own). The plant runs in lockstep, so the run is deterministic. Progress: a
-line per step. The summary (and ``--json``) reports steps walked, falls, RMS tracking error
-per joint, the dominant eigenvalue of the nominal loop's step-to-step map (finite differences,
-without ROS), sim and wall time, and the plans used. With a bag, the recorder runs in a child
-process (:mod:`biped_controller.app.recorder_process`) and the start-up plan waits until it
-has matched every publisher.
+context of their own, on ``DemoConfig.domain_id``). The plant runs in lockstep, so the run is
+deterministic. Progress: a line per step. The summary (and ``--json``) reports steps walked,
+falls, RMS tracking error per joint, the dominant eigenvalue of the nominal loop's
+step-to-step map (finite differences, without ROS), sim and wall time, and the plans used.
+With a bag, the recorder runs in a child process (:mod:`biped_controller.app.recorder_process`)
+and the start-up plan waits until it has matched every publisher.
 """
 from __future__ import annotations
 
@@ -21,34 +21,140 @@ from pathlib import Path
 
 import numpy as np
 
+from biped_controller.control.config import MODES, ControllerConfig
+from biped_planner import checks
+from biped_planner.gait import GaitSpec
 from biped_planner.model.joints import ACTUATED_JOINTS
+
+#: Per-link mass factors of ``--mass-seed K``: uniform in this range, seeded with K.
+MASS_SEED_RANGE = (0.9, 1.1)
+
+
+def mass_factors_for(scale: float | None = None, seed: int | None = None) -> tuple:
+    """The five per-link mass (and inertia) factors of ``--mass-scale X`` (X for every link)
+    or ``--mass-seed K`` (seeded draws in MASS_SEED_RANGE); nominal (1.0) without either."""
+    if scale is not None and seed is not None:
+        raise checks.FieldError("mass_scale: give --mass-scale or --mass-seed, not both")
+    if scale is not None:
+        return (checks.number("mass_scale", scale, gt=0),) * 5
+    if seed is not None:
+        return tuple(float(x) for x in np.random.default_rng(seed).uniform(*MASS_SEED_RANGE, 5))
+    return (1.0,) * 5
 
 
 @dataclass
 class DemoConfig:
+    """What the demo walks. Gait defaults are GaitSpec's; SI units in the names."""
+
     steps: int = 20
-    stride_m: float = 0.2
-    period_s: float = 0.6
-    mass_factors: tuple = (1.0,) * 5
+    stride_m: float = GaitSpec.stride_m
+    period_s: float = GaitSpec.period_s
+    mass_factors: tuple = (1.0,) * 5          # per chain link, on mass and inertia
     push_ns: float = 0.0
-    push_time_s: float | None = None          # default: the middle of the 5th step
-    mode: str = "phase-ct"
+    push_time_s: float | None = None          # None: the middle of the 5th step
+    mode: str = ControllerConfig.mode
     replan_stride_m: float | None = None      # publish a GaitRequest with this stride ...
     replan_at_step: int = 5                   # ... when this step starts
     eigenvalue: bool = True
     wall_timeout_s: float = 600.0
     bag_dir: str | None = ""                  # "": runs/<timestamp>/; None: no bag
     analyze: bool = True                      # write the analysis next to the bag
+    domain_id: int | None = None              # ROS domain of the graph (None: $ROS_DOMAIN_ID)
     extra_plant_params: dict = field(default_factory=dict)
+
+    @property
+    def push_time(self) -> float:
+        """When the push comes (s of sim time)."""
+        return self.push_time_s if self.push_time_s is not None else 4.5 * self.period_s
+
+    def validated(self, leg_length_m: float) -> "DemoConfig":
+        """Check every field for a robot with legs of ``leg_length_m``; raise FieldError
+        naming the first bad one. Returns self."""
+        checks.integer("steps", self.steps, ge=1)
+        GaitSpec(stride_m=self.stride_m, period_s=self.period_s).validated(leg_length_m)
+        checks.numbers("mass_factors", self.mass_factors, length=5, gt=0)
+        checks.number("push_ns", self.push_ns)
+        if self.push_time_s is not None:
+            checks.number("push_time_s", self.push_time_s, ge=0)
+        checks.one_of("mode", self.mode, MODES)
+        if self.replan_stride_m is not None:
+            checks.number("replan_stride_m", self.replan_stride_m, gt=0, lt=leg_length_m)
+        checks.integer("replan_at_step", self.replan_at_step, ge=1)
+        checks.number("wall_timeout_s", self.wall_timeout_s, gt=0)
+        if self.domain_id is not None:
+            checks.integer("domain_id", self.domain_id, ge=0, le=232)
+        return self
+
+
+class _CtrlC:
+    """Ctrl-C ends the walk between control ticks (a flag the loop checks): rclpy's own
+    handler raised KeyboardInterrupt inside the executor's C++ callbacks, which came out as an
+    unrelated RuntimeError. A second Ctrl-C interrupts as usual."""
+
+    def __init__(self):
+        self.requested = threading.Event()
+        self._previous = None
+
+    def __enter__(self) -> "_CtrlC":
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.getsignal(signal.SIGINT)
+            if self._previous is None:                  # installed outside Python (rclpy's)
+                self._previous = signal.default_int_handler
+            signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def _on_sigint(self, _signum, _frame):
+        self.requested.set()
+        signal.signal(signal.SIGINT, self._previous)
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None and not self.requested.is_set():
+            signal.signal(signal.SIGINT, self._previous)
 
 
 def run_demo(cfg: DemoConfig, progress=print) -> dict:
+    """Walk ``cfg.steps`` steps over ROS topics; returns the summary (see the module
+    docstring). The config must be valid (:meth:`DemoConfig.validated`)."""
+    from biped_planner.ros.runtime import ros_context
+
+    with _CtrlC() as ctrl_c, ros_context(domain_id=cfg.domain_id) as context:
+        result, plan = _walk(cfg, context, ctrl_c.requested, progress)
+    if result["interrupted"]:
+        return result                   # Ctrl-C: no analysis, no eigenvalue
+    if "bag" in result and cfg.analyze:
+        from biped_controller.analysis import analyze_bag
+
+        out = Path(str(result["bag"]).rstrip("/") + "_analysis")
+        report = analyze_bag(result["bag"], out)
+        result["analysis"] = {"dir": str(out), "steps": report["steps"],
+                              "figures": report["figures"]}
+        progress(f"analysis of the bag: {out}/report.md")
+    if cfg.eigenvalue and plan is not None:
+        from biped_controller.app.closed_loop import step_map_eigenvalue
+
+        try:
+            lam, _ = step_map_eigenvalue(plan)
+            result["step_map_eigenvalue"] = lam
+        except RuntimeError as exc:
+            result["step_map_eigenvalue"] = None
+            result["step_map_error"] = str(exc)
+    return result
+
+
+def _recorder_env(cfg: DemoConfig) -> dict | None:
+    """The recorder child's environment: ours, on the demo's domain."""
+    if cfg.domain_id is None:
+        return None
+    return dict(os.environ, ROS_DOMAIN_ID=str(cfg.domain_id))
+
+
+def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
+    """Start the nodes (and the recorder child), walk, stop; returns (summary, plan)."""
     import rclpy
     from biped_msgs.msg import GaitRequest
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
 
     from biped_controller.nodes.controller_node import ControllerNode
     from biped_controller.nodes.plant_node import PlantNode
@@ -56,43 +162,30 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     from biped_planner.ros.qos import RELIABLE
     from biped_planner.ros.runtime import counted_publisher
 
-    push_time = cfg.push_time_s if cfg.push_time_s is not None else 4.5 * cfg.period_s
-    context = rclpy.Context()
-    # Ctrl-C ends the walk between control ticks (a flag the loop checks): rclpy's own handler
-    # raised KeyboardInterrupt inside the executor's C++ callbacks, which came out as an
-    # unrelated RuntimeError. A second Ctrl-C interrupts as usual.
-    stop_requested = threading.Event()
-    previous_handler = None
-    if threading.current_thread() is threading.main_thread():
-        previous_handler = signal.getsignal(signal.SIGINT)
-        if previous_handler is None:                  # installed outside Python (rclpy's)
-            previous_handler = signal.default_int_handler
-
-        def on_sigint(_signum, _frame):
-            stop_requested.set()
-            signal.signal(signal.SIGINT, previous_handler)
-        signal.signal(signal.SIGINT, on_sigint)
-    rclpy.init(context=context, args=[], signal_handler_options=SignalHandlerOptions.NO)
     sim = [Parameter("use_sim_time", value=True)]
     recorder = None
-    bag_dir = None
     try:
         if cfg.bag_dir is not None:
             from biped_controller.app.recorder_process import RecorderProcess
             from biped_controller.bags.writer import check_new_bag_folder, default_bag_name
 
-            bag = check_new_bag_folder(cfg.bag_dir or Path("runs") / default_bag_name())  # fail early
+            bag = check_new_bag_folder(cfg.bag_dir or Path("runs") / default_bag_name())
             # its own process (started first: it imports rclpy while we build the nodes)
-            recorder = RecorderProcess(str(bag))
+            recorder = RecorderProcess(str(bag), env=_recorder_env(cfg))
         planner = PlannerNode(context=context, parameter_overrides=sim + [
-            Parameter("stride_m", value=float(cfg.stride_m)), Parameter("period_s", value=float(cfg.period_s)),
+            Parameter("stride_m", value=float(cfg.stride_m)),
+            Parameter("period_s", value=float(cfg.period_s)),
             Parameter("plan_at_startup", value=recorder is None)])
-        # the controller needs no /clock: it stamps with the state it answers, its timers are wall
-        controller = ControllerNode(context=context, parameter_overrides=[Parameter("mode", value=cfg.mode)])
-        plant_params = [Parameter("mass_factors", value=[float(x) for x in cfg.mass_factors]),
-                        Parameter("inertia_factors", value=[float(x) for x in cfg.mass_factors]),
+        # the controller needs no /clock: it stamps with the state it answers, its timers
+        # are wall
+        controller = ControllerNode(context=context,
+                                    parameter_overrides=[Parameter("mode", value=cfg.mode)])
+        factors = [float(x) for x in cfg.mass_factors]
+        plant_params = [Parameter("mass_factors", value=factors),
+                        Parameter("inertia_factors", value=factors),
                         Parameter("push_impulse_ns", value=float(cfg.push_ns)),
-                        Parameter("push_time_s", value=float(push_time) if cfg.push_ns else -1.0),
+                        Parameter("push_time_s", value=float(cfg.push_time) if cfg.push_ns
+                                  else -1.0),
                         Parameter("max_steps", value=int(cfg.steps))]
         plant_params += [Parameter(k, value=v) for k, v in cfg.extra_plant_params.items()]
         plant = PlantNode(context=context, parameter_overrides=plant_params)
@@ -101,7 +194,9 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         for n in nodes:
             executor.add_node(n)
         demo_sent = collections.Counter()
-        request_pub = counted_publisher(controller, demo_sent, GaitRequest, "/biped/gait_request", RELIABLE)
+        request_pub = counted_publisher(controller, demo_sent, GaitRequest, "/biped/gait_request",
+                                        RELIABLE)
+        bag_dir = None
         if recorder is not None:
             # nothing volatile is published before the start-up plan (the plant starts on it):
             # plan once every publisher has matched the recorder, and the bag misses nothing
@@ -125,19 +220,24 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
                 if p.step_index != last_step and plant.started:
                     last_step = p.step_index
                     if last_step > 0:
-                        progress(f"step {last_step:3d}  t = {p.t:6.3f} s  stance {p.stance_leg:<5}  "
-                                 f"x = {p.stance_foot_x:6.3f} m  plan S = {controller.controller.plan.spec.stride_m} m")
+                        progress(f"step {last_step:3d}  t = {p.t:6.3f} s  stance "
+                                 f"{p.stance_leg:<5}  x = {p.stance_foot_x:6.3f} m  plan S = "
+                                 f"{controller.controller.plan.spec.stride_m} m")
                     if cfg.replan_stride_m and last_step == cfg.replan_at_step and not replanned:
-                        req = GaitRequest(stride_m=float(cfg.replan_stride_m), period_s=float(cfg.period_s),
+                        req = GaitRequest(stride_m=float(cfg.replan_stride_m),
+                                          period_s=float(cfg.period_s),
                                           request_id=f"replan-S{cfg.replan_stride_m}")
                         request_pub.publish(req)
                         replanned = True
-                        progress(f"step {last_step:3d}: published GaitRequest stride {cfg.replan_stride_m} m")
+                        progress(f"step {last_step:3d}: published GaitRequest stride "
+                                 f"{cfg.replan_stride_m} m")
                 if p.fallen or p.step_index >= cfg.steps:
-                    # let the last state's answer (and anything in flight) be processed, so that a
-                    # run of separate processes with the same max_steps sees exactly the same
-                    t_drain = time.perf_counter()
-                    while time.perf_counter() - t_drain < 0.3:
+                    # the controller's answer to the last state is part of the run (a run of
+                    # separate processes with the same max_steps sees it too): spin until it
+                    # has answered, not for a fixed time
+                    deadline = time.monotonic() + 10.0
+                    while (not controller.answered(plant.state_stamp)
+                           and time.monotonic() < deadline):
                         executor.spin_once(timeout_sec=0.05)
                     break
                 if time.perf_counter() - wall0 > cfg.wall_timeout_s:
@@ -149,28 +249,9 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         if interrupted:
             progress(f"demo: interrupted at step {plant.plant.step_index}")
         wall = time.perf_counter() - (sim_wall0 or wall0)
-        p = plant.plant
-        errors = np.array(controller.errors) if controller.errors else np.zeros((0, 4))
-        rms = np.sqrt(np.mean(errors ** 2, axis=0)) if len(errors) else np.full(4, np.nan)
-        strides = [e for e in plant.events if e.kind == "heel_strike"]
-        result = {
-            "steps_walked": int(p.step_index), "fell": bool(p.fallen), "fall_reason": p.fall_reason,
-            "rms_tracking_error_rad": dict(zip(ACTUATED_JOINTS, (float(x) for x in rms))),
-            "sim_time_s": float(p.t), "wall_time_s": float(wall),
-            "real_time_factor": float(p.t / wall) if wall > 0 else float("nan"),
-            "plans_used": int(controller.plans_taken), "replans_requested": int(controller.replans_requested),
-            "planner_answers": int(planner.answers),
-            "messages_per_topic": dict(sum((n.messages_sent for n in (planner, controller, plant)),
-                                           collections.Counter(demo_sent))),
-            "step_times_s": [float(e.time_s) for e in strides],
-            "footholds_m": [float(x) for x in plant.footholds],
-            "controller_latency_s": {"p50": _pct(controller.latencies_s, 50), "p99": _pct(controller.latencies_s, 99)},
-            "config": {"steps": cfg.steps, "stride_m": cfg.stride_m, "period_s": cfg.period_s,
-                       "mass_factors": list(cfg.mass_factors), "push_ns": cfg.push_ns,
-                       "push_time_s": push_time if cfg.push_ns else None, "mode": cfg.mode},
-        }
-        plan = controller.controller.plan if controller.controller else None
+        result = _summary(cfg, planner, controller, plant, demo_sent, wall)
         result["interrupted"] = interrupted
+        plan = controller.controller.plan if controller.controller else None
         if recorder is not None:
             result["bag"] = str(bag_dir)
             if interrupted:                              # finish the bag now, no waiting
@@ -188,43 +269,52 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         for n in nodes:
             executor.remove_node(n)
             n.destroy_node()
+        return result, plan
     finally:
         if recorder is not None:            # an error or Ctrl-C on the way: finish the bag
             recorder.interrupt()
-        if context.ok():
-            rclpy.shutdown(context=context)
-        if previous_handler is not None and not stop_requested.is_set():
-            signal.signal(signal.SIGINT, previous_handler)
-    if result["interrupted"]:
-        return result                   # Ctrl-C: no analysis, no eigenvalue
-    if "bag" in result and cfg.analyze:
-        from biped_controller.analysis import analyze_bag
-
-        out = Path(str(result["bag"]).rstrip("/") + "_analysis")
-        report = analyze_bag(result["bag"], out)
-        result["analysis"] = {"dir": str(out), "steps": report["steps"], "figures": report["figures"]}
-        progress(f"analysis of the bag: {out}/report.md")
-    if cfg.eigenvalue and plan is not None:
-        from biped_controller.app.closed_loop import step_map_eigenvalue
-
-        try:
-            lam, _ = step_map_eigenvalue(plan)
-            result["step_map_eigenvalue"] = lam
-        except RuntimeError as exc:
-            result["step_map_eigenvalue"] = None
-            result["step_map_error"] = str(exc)
-    return result
 
 
-def _pct(values, q):
+def _summary(cfg: DemoConfig, planner, controller, plant, demo_sent, wall_s: float) -> dict:
+    """The run's summary (the ``--json`` keys)."""
+    p = plant.plant
+    errors = np.array(controller.errors) if controller.errors else np.zeros((0, 4))
+    rms = np.sqrt(np.mean(errors ** 2, axis=0)) if len(errors) else np.full(4, np.nan)
+    strikes = [e for e in plant.events if e.kind == "heel_strike"]
+    sent = sum((n.messages_sent for n in (planner, controller, plant)),
+               collections.Counter(demo_sent))
+    return {
+        "steps_walked": int(p.step_index), "fell": bool(p.fallen), "fall_reason": p.fall_reason,
+        "rms_tracking_error_rad": dict(zip(ACTUATED_JOINTS, (float(x) for x in rms),
+                                           strict=True)),
+        "sim_time_s": float(p.t), "wall_time_s": float(wall_s),
+        "real_time_factor": float(p.t / wall_s) if wall_s > 0 else float("nan"),
+        "plans_used": int(controller.plans_taken),
+        "replans_requested": int(controller.replans_requested),
+        "planner_answers": int(planner.answers),
+        "messages_per_topic": dict(sent),
+        "step_times_s": [float(e.time_s) for e in strikes],
+        "footholds_m": [float(x) for x in plant.footholds],
+        "controller_latency_s": {"p50": _percentile(controller.latencies_s, 50),
+                                 "p99": _percentile(controller.latencies_s, 99)},
+        "config": {"steps": cfg.steps, "stride_m": cfg.stride_m, "period_s": cfg.period_s,
+                   "mass_factors": list(cfg.mass_factors), "push_ns": cfg.push_ns,
+                   "push_time_s": cfg.push_time if cfg.push_ns else None, "mode": cfg.mode},
+    }
+
+
+def _percentile(values, q):
     return float(np.percentile(values, q)) if values else float("nan")
 
 
 def summary_lines(r: dict) -> list[str]:
+    """The summary as lines for a terminal."""
     rms = ", ".join(f"{k} {np.degrees(v):.3f}" for k, v in r["rms_tracking_error_rad"].items())
-    lines = [f"walked {r['steps_walked']} steps" + (f", FELL: {r['fall_reason']}" if r["fell"] else ", no fall"),
+    lines = [f"walked {r['steps_walked']} steps"
+             + (f", FELL: {r['fall_reason']}" if r["fell"] else ", no fall"),
              f"RMS tracking error (deg): {rms}",
-             f"sim {r['sim_time_s']:.2f} s in {r['wall_time_s']:.2f} s wall: {r['real_time_factor']:.2f}x real time",
+             f"sim {r['sim_time_s']:.2f} s in {r['wall_time_s']:.2f} s wall: "
+             f"{r['real_time_factor']:.2f}x real time",
              f"plans used {r['plans_used']}, replans requested {r['replans_requested']}"]
     if "step_map_eigenvalue" in r:
         lam = r["step_map_eigenvalue"]
@@ -234,6 +324,7 @@ def summary_lines(r: dict) -> list[str]:
 
 
 def write_json(r: dict, path) -> None:
+    """Write the summary as JSON (the folder is created)."""
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text(json.dumps(r, indent=1))
 

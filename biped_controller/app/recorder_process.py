@@ -107,13 +107,15 @@ def _child(argv: Optional[List[str]] = None) -> int:
 
 # ----------------------------------------------------------------------------- parent
 class RecorderProcess:
-    """Start a recorder child (same environment: same ROS domain and discovery settings)."""
+    """A recorder child process, driven over its stdin/stdout (the protocol above)."""
 
-    def __init__(self, output: str, compression: str = "zstd"):
+    def __init__(self, output: str, compression: str = "zstd", env: Optional[dict] = None):
+        """Start the child recording to the bag folder ``output``; ``env``: its environment
+        (default: ours; the ROS domain is ``env["ROS_DOMAIN_ID"]``)."""
         self.process = subprocess.Popen(
             [sys.executable, "-m", "biped_controller.app.recorder_process", "--output", str(output),
              "--compression", compression],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1, env=env)
         self._lines: "queue.Queue[Optional[str]]" = queue.Queue()
         threading.Thread(target=self._read, name="recorder-replies", daemon=True).start()
         self.bag_dir: Optional[str] = None

@@ -96,6 +96,7 @@ def msg_dependencies(text: str, package_context: str) -> List[str]:
 
 
 def idl_dependencies(text: str) -> List[str]:
+    """Types an ``.idl`` text includes, in order of first include (normalized)."""
     deps: List[str] = []
     for inc in _IDL_INCLUDE_RE.findall(text):
         try:

@@ -23,6 +23,7 @@ DAMAGED_SUFFIX = ".damaged"
 
 
 class Recovered(NamedTuple):
+    """What :func:`recover` saved, and from what."""
     saved_messages: int          #: messages written to the recovered bag
     bag_dir: Path                #: the recovered bag's folder
     topics: Dict[str, int]       #: messages per topic

@@ -20,6 +20,7 @@ from .writer import parse_qos_yaml
 
 
 class TopicSpec(NamedTuple):
+    """A topic of a bag: name, type, the QoS its publishers offered, message count."""
     name: str
     type: str
     offered_qos_profiles: List[Dict]
@@ -27,6 +28,7 @@ class TopicSpec(NamedTuple):
 
 
 class PlaybackQos(NamedTuple):
+    """How a topic is played: reliability, durability and depth of its publisher."""
     reliable: bool
     transient_local: bool
     depth: int
@@ -117,6 +119,7 @@ class Player:
         self.bag_end_ns = int(stats.message_end_time) if stats and stats.message_count else 0
 
     def stop(self) -> None:
+        """End :meth:`run` (from another thread) before the next message."""
         self.stop_event.set()
 
     def progress(self) -> str:

@@ -116,6 +116,7 @@ def _ns(t) -> int:
 
 
 class TopicInfo(NamedTuple):
+    """A topic of the bag being written (its channel id is what :meth:`BagWriter.write` takes)."""
     name: str
     type: str
     offered_qos_profiles: List[Dict]
@@ -231,6 +232,7 @@ class BagWriter:
 
     @property
     def topics(self) -> Dict[str, TopicInfo]:
+        """The topics registered so far, by name."""
         return dict(self._topics)
 
     # ------------------------------------------------------------------ messages
@@ -259,10 +261,12 @@ class BagWriter:
     # ------------------------------------------------------------------ state
     @property
     def closed(self) -> bool:
+        """True once :meth:`close` has finished the bag."""
         return self._closed
 
     @property
     def message_count(self) -> int:
+        """Messages written so far, on all topics."""
         return sum(self._counts)
 
     @property

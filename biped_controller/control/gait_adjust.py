@@ -16,9 +16,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from biped_planner import checks
+
 
 @dataclass(frozen=True)
 class AdjustConfig:
+    """Settings of :class:`GaitAdjuster` (SI units in the names)."""
+
     gain: float = 0.5
     stride_min_m: float = 0.1
     stride_max_m: float = 0.3
@@ -29,10 +33,27 @@ class AdjustConfig:
     persist_steps: int = 2
     smoothing: float = 0.5            # weight of the newest step in the period average
 
+    def validated(self) -> "AdjustConfig":
+        """Check every field; raise FieldError naming the first bad one. Returns self."""
+        checks.number("gain", self.gain, ge=0)
+        checks.number("stride_min_m", self.stride_min_m, gt=0)
+        checks.number("stride_max_m", self.stride_max_m, gt=self.stride_min_m)
+        checks.number("period_min_s", self.period_min_s, gt=0)
+        checks.number("period_max_s", self.period_max_s, gt=self.period_min_s)
+        checks.number("stride_threshold_m", self.stride_threshold_m, ge=0)
+        checks.number("period_threshold_s", self.period_threshold_s, ge=0)
+        checks.integer("persist_steps", self.persist_steps, ge=1)
+        checks.number("smoothing", self.smoothing, gt=0, le=1)
+        return self
+
 
 class GaitAdjuster:
+    """Adjusts the gait parameters (stride, period) from the measured steps (see the module
+    docstring): call :meth:`on_touchdown` at every touch-down, :meth:`set_plan` when a new
+    plan is taken."""
+
     def __init__(self, stride_m: float, period_s: float, config: AdjustConfig | None = None):
-        self.config = config or AdjustConfig()
+        self.config = (config or AdjustConfig()).validated()
         self.plan_stride_m, self.plan_period_s = stride_m, period_s
         self.period_in_use_s = period_s
         self.stride_wanted_m = stride_m
@@ -40,6 +61,7 @@ class GaitAdjuster:
         self._requested = None
 
     def set_plan(self, stride_m: float, period_s: float):
+        """The plan in use changed: compare the walk with this stride and period from now on."""
         self.plan_stride_m, self.plan_period_s = stride_m, period_s
         self._streak = 0
         self._requested = None

@@ -27,42 +27,11 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from biped_controller.control.config import ControllerConfig
 from biped_controller.control.reference import PhaseReference, reference_expression
 from biped_planner.compiled import BufferedFunction
 from biped_planner.model.dynamics import B_ACT, BipedModel
 from biped_planner.plan import Plan
-
-MODES = ("phase-ct", "time-pd")
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    mode: str = "phase-ct"
-    kp: tuple = (4900.0,) * 4           # phase-ct: omega_n = 70 rad/s (measured: 40 and 100 fail a
-                                        # 10 % mass change; 70 passes every case of issue 4)
-    kd: tuple = (140.0,) * 4            # phase-ct: zeta = 1
-    pd_kp: tuple = (60.0,) * 4          # time-pd baseline (N m/rad)
-    pd_kd: tuple = (4.0,) * 4           # time-pd baseline (N m s/rad); < 9 (1 kHz stability, notes)
-    blend_phase: float = 0.35           # offsets are blended out over s in [0, blend_phase]
-    plan_change_blend_phase: float = 1.0  # ... and over the whole step when a new plan starts
-    reference_degree: int = 64
-    compile: bool = True                # compile the control step to C (cached on disk)
-    safe_damping: float = 2.0           # N m s/rad in safe mode
-    switch_impulse: str = "invariant"   # "invariant" (recomputed from the state), "plan", "none"
-    max_switch_impulse_nms: float = 1.5
-
-    def validated(self) -> "ControllerConfig":
-        if self.mode not in MODES:
-            raise ValueError(f"mode: unknown {self.mode!r} (one of {', '.join(MODES)})")
-        for name in ("kp", "kd", "pd_kp", "pd_kd"):
-            vals = getattr(self, name)
-            if len(vals) != 4 or not all(np.isfinite(v) and v >= 0 for v in vals):
-                raise ValueError(f"{name}: need 4 finite gains >= 0, got {vals}")
-        if self.switch_impulse not in ("invariant", "plan", "none"):
-            raise ValueError(f"switch_impulse: unknown {self.switch_impulse!r} (invariant, plan, none)")
-        if not 0.0 < self.blend_phase <= 1.0:
-            raise ValueError(f"blend_phase: must be in (0, 1], got {self.blend_phase}")
-        return self
 
 
 @functools.lru_cache(maxsize=4)
@@ -169,6 +138,7 @@ def compiled_control_step(model: BipedModel, n_coeffs: int) -> ca.Function:
 
 @dataclass
 class ControlOutput:
+    """One control step's result (chain labels, N m, N m s, rad)."""
     u: np.ndarray                 # actuated torques (4), clipped at the effort limit
     du_switch: np.ndarray         # joint impulses for the coming heel strike (4)
     reference: np.ndarray         # desired actuated angles (4)
@@ -211,6 +181,7 @@ class WalkingController:
 
     @property
     def pending(self) -> bool:
+        """True while a plan waits for the next step boundary."""
         return self._pending is not None
 
     def start_step(self, t: float, q, qd, step_index: int) -> bool:
@@ -253,6 +224,8 @@ class WalkingController:
 
     # ------------------------------------------------------------------ the law
     def compute(self, t: float, q, qd) -> ControlOutput:
+        """The torques (saturated at the effort limit) and the switch impulses for the state (q,
+        qd) at sim time t (s), with the reference, the output error and its rate, and the phase."""
         ref = self.reference
         limit = self.model.effort_limit
         out = None

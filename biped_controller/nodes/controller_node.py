@@ -23,8 +23,9 @@ from biped_msgs.msg import ContactState, GaitPlan, GaitRequest, JointCommand, Wa
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from biped_controller.control.config import ControllerConfig
 from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
-from biped_controller.control.law import ControllerConfig, WalkingController
+from biped_controller.control.law import WalkingController
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.joints import ACTUATED_JOINTS, ACTUATED_PHYSICAL, actuated_to_physical
 from biped_planner.model.params import load_params
@@ -39,6 +40,7 @@ from biped_planner.ros.runtime import counted_publisher, run_node
 
 
 class ControllerNode(Node):
+    """The lower level's node: control steps on the plant's states (see the module docstring)."""
     def __init__(self, **kwargs):
         super().__init__("controller", **kwargs)
         d = ControllerConfig()
@@ -56,7 +58,8 @@ class ControllerNode(Node):
         self.adjust_config = AdjustConfig(
             gain=float(self.declare_parameter("adjust_gain", a.gain).value),
             stride_threshold_m=float(self.declare_parameter("stride_threshold_m", a.stride_threshold_m).value),
-            period_threshold_s=float(self.declare_parameter("period_threshold_s", a.period_threshold_s).value))
+            period_threshold_s=float(self.declare_parameter("period_threshold_s", a.period_threshold_s).value)
+        ).validated()
         self.model = BipedModel(load_params(params_file or None))
         self.controller: WalkingController | None = None
         self.adjuster: GaitAdjuster | None = None
@@ -120,8 +123,15 @@ class ControllerNode(Node):
         self.control(js, c)
         self.latencies_s.append(time.perf_counter() - t0)
 
+    def answered(self, stamp) -> bool:
+        """True once a command answering the state stamped ``stamp`` has been sent."""
+        return self._last_cmd is not None and self._last_cmd.header.stamp == stamp
+
     # ------------------------------------------------------------------ control step
     def control(self, js: JointState, c: ContactState):
+        """One control step: the command answering the state (joint states + contact with
+        the same stamp): the law's torques and switch impulses while walking, damping in
+        safe mode, zeros before a plan; then the walker state."""
         q, qd = chain_state_from_joint_state(js, c.stance_leg)
         t = js.header.stamp.sec + 1e-9 * js.header.stamp.nanosec
         cmd = JointCommand()
@@ -199,6 +209,8 @@ class ControllerNode(Node):
 
 
     def summary(self) -> dict:
+        """The run seen from the controller: control steps, steps, RMS tracking error per joint
+        (rad), plans used, replans requested."""
         e = np.array(self.errors) if self.errors else np.zeros((0, 4))
         rms = np.sqrt(np.mean(e ** 2, axis=0)) if len(e) else np.full(4, np.nan)
         return {"control_steps": len(self.errors), "steps": self._step_index or 0,
@@ -206,6 +218,7 @@ class ControllerNode(Node):
                 "plans_used": self.plans_taken, "replans_requested": self.replans_requested}
 
     def destroy_node(self):
+        """Write the summary (parameter ``summary_json``) and destroy the node."""
         if self.summary_json:
             import json
 
@@ -215,6 +228,7 @@ class ControllerNode(Node):
 
 
 def main(args=None) -> int:
+    """Executable ``controller_node``."""
     return run_node(ControllerNode, args)
 
 

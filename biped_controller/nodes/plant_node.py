@@ -34,6 +34,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String
 
+from biped_controller.control.config import CONTROL_PERIOD_S
 from biped_controller.sim.plant import Plant, PlantConfig
 from biped_planner.model.joints import ACTUATED_PHYSICAL, actuated_to_chain
 from biped_planner.model.urdf import biped_urdf
@@ -44,11 +45,13 @@ from biped_planner.ros.runtime import counted_publisher, run_node
 
 
 def stamp_of(t: float) -> Time:
+    """A builtin_interfaces/Time of t seconds (rounded to the nanosecond)."""
     ns = int(round(t * 1e9))
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 class PlantNode(Node):
+    """The simulated robot's node (see the module docstring)."""
     def __init__(self, **kwargs):
         super().__init__("plant", **kwargs)
         d = PlantConfig()
@@ -58,11 +61,11 @@ class PlantNode(Node):
             internal_step_s=float(dp("internal_step_s", d.internal_step_s)), mu=float(dp("mu", d.mu)),
             mass_factors=tuple(float(x) for x in dp("mass_factors", list(d.mass_factors))),
             inertia_factors=tuple(float(x) for x in dp("inertia_factors", list(d.inertia_factors))),
-            push_impulse_ns=float(dp("push_impulse_ns", 0.0)),
+            push_impulse_ns=float(dp("push_impulse_ns", d.push_impulse_ns)),
             push_time_s=push_time if push_time >= 0 else None,
             impulse_spread_s=float(dp("impulse_spread_s", d.impulse_spread_s)),
             params_path=dp("params_file", "") or None)
-        self.control_period_s = float(dp("control_period_s", 1e-3))
+        self.control_period_s = float(dp("control_period_s", CONTROL_PERIOD_S))
         self.lockstep = bool(dp("lockstep", True))
         self.lockstep_timeout_s = float(dp("lockstep_timeout_s", 1.0))
         self.max_steps = int(dp("max_steps", 0))          # > 0: stop stepping after that many steps
@@ -83,6 +86,7 @@ class PlantNode(Node):
         self.create_subscription(Float64MultiArray, "/biped/effort_controller/commands", self._on_effort, 10)
         self.create_subscription(GaitPlan, "/biped/gait_plan", self._on_plan, LATCHED)
         self._u, self._du = np.zeros(4), np.zeros(4)
+        self._state_stamp = None
         self._last_publish_wall = time.monotonic()
         self.events = []
         self.footholds = []
@@ -141,6 +145,8 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ stepping
     def tick(self):
+        """Advance one control period with the latest command, then publish the state (until
+        max_steps steps or a fall)."""
         if self.max_steps and self.plant.step_index >= self.max_steps:
             return
         events = self.plant.advance(self._u, self._du, self.control_period_s)
@@ -155,12 +161,15 @@ class PlantNode(Node):
             self.write_summary()
 
     def summary(self) -> dict:
+        """The run seen from the plant: steps, fall, sim time (s), footholds (world x, m),
+        messages sent per topic."""
         p = self.plant
         return {"steps": int(p.step_index), "fell": bool(p.fallen), "fall_reason": p.fall_reason,
                 "sim_time_s": float(p.t), "footholds_m": [float(x) for x in self.footholds],
                 "messages_per_topic": dict(self.messages_sent)}
 
     def write_summary(self):
+        """Write :meth:`summary` to the ``summary_json`` file."""
         import json
 
         with open(self.summary_json, "w") as fh:
@@ -175,8 +184,15 @@ class PlantNode(Node):
         if self.started and not done and time.monotonic() - self._last_publish_wall > self.lockstep_timeout_s:
             self.publish_state()                        # a lost message must not stall the loop
 
+    @property
+    def state_stamp(self):
+        """The stamp of the latest state published (None before the first)."""
+        return self._state_stamp
+
     # ------------------------------------------------------------------ sensors
     def publish_state(self):
+        """Publish /clock, contact, IMU and joint states of the current state, all with one stamp
+        (the sim time)."""
         p = self.plant
         stamp = stamp_of(p.t)
         self._state_stamp = stamp
@@ -222,6 +238,7 @@ class PlantNode(Node):
 
 
 def main(args=None) -> int:
+    """Executable ``plant_node``."""
     return run_node(PlantNode, args)
 
 

@@ -65,6 +65,7 @@ def _hidden(topic: str) -> bool:
 
 
 class RecorderNode(Node):
+    """Records the graph's topics into a rosbag2 MCAP bag (see the module docstring)."""
     def __init__(self, node_name: str = "recorder", **kwargs):
         super().__init__(node_name, **kwargs)
         dp = lambda name, default: self.declare_parameter(name, default).value
@@ -101,6 +102,7 @@ class RecorderNode(Node):
 
     # ------------------------------------------------------------------ discovery
     def selected(self, topic: str) -> bool:
+        """True if ``topic`` is to be recorded (topics, regex, exclude_regex, hidden)."""
         if self._exclude is not None and self._exclude.fullmatch(topic):
             return False
         if self._topics or self._regex is not None:
@@ -149,10 +151,12 @@ class RecorderNode(Node):
 
     # ------------------------------------------------------------------ state
     def message_counts(self) -> Dict[str, int]:
+        """Messages recorded per topic so far."""
         return self.writer.message_counts()
 
     @property
     def recorded_topics(self):
+        """The topics subscribed for recording, sorted."""
         return sorted(self._subs)
 
     def close(self) -> Optional[dict]:
@@ -166,6 +170,7 @@ class RecorderNode(Node):
         return info
 
     def destroy_node(self):
+        """Finish the bag, then destroy the node."""
         self.close()
         return super().destroy_node()
 

@@ -41,6 +41,7 @@ from biped_planner.ros.runtime import run_node
 
 
 class ReplayNode(Node):
+    """Plays a bag back into the graph (see the module docstring)."""
     def __init__(self, node_name: str = "replay", **kwargs):
         super().__init__(node_name, **kwargs)
         dp = lambda name, default: self.declare_parameter(name, default).value
@@ -127,17 +128,21 @@ class ReplayNode(Node):
         return 1 if self.error is not None else 0
 
     def stop(self) -> None:
+        """Stop playing (waits up to 5 s for the playback thread)."""
         self.player.stop()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=5.0)
 
     def result(self) -> Dict:
+        """What was played: messages per topic, loops, the bag, the error (or None) and the
+        schedule (origins, bag start, start offset, rate)."""
         return {"published": dict(self.player.published), "loops": self.player.loops_done,
                 "bag": str(self.player.path), "error": repr(self.error) if self.error else None,
                 "origins_ns": list(self.player.origins_ns), "bag_start_ns": self.player.bag_start_ns,
                 "start_offset_ns": self.player.start_offset_ns, "rate": self.player.rate}
 
     def destroy_node(self):
+        """Stop playing, then destroy the node."""
         self.stop()
         return super().destroy_node()
 

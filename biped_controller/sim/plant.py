@@ -32,6 +32,7 @@ from typing import Optional
 import casadi as ca
 import numpy as np
 
+from biped_planner import checks
 from biped_planner.compiled import BufferedFunction
 from biped_planner.model.dynamics import POINT_NAMES, RELABEL, BipedModel
 from biped_planner.model.joints import (
@@ -49,7 +50,12 @@ FALL_REASONS = ("hip too low", "torso on the ground", "knee on the ground", "sta
                 "stance foot slipping", "slip at heel strike", "trailing foot pushed into the ground",
                 "slip at push", "solver divergence")
 
-# Rows of the fused function's output (one column per substep end).
+# Inputs of the fused functions (block, probe, sensors): state and torques first; then the
+# block's substep lengths and parameters, the probe's one step length.
+_IN_Q, _IN_QD, _IN_U = slice(0, 5), slice(5, 10), slice(10, 14)
+_IN_DT = 14
+# Rows of the fused block's output (one column per substep end); the probe's output is the
+# same first rows (state, then swing foot x, z, vz).
 _Q, _QD = slice(0, 5), slice(5, 10)
 _SWX, _SWZ, _SWVZ, _FX, _FZ, _HIPZ, _SKNZ, _WKNZ, _HEADZ, _FLAG, _CUM, _CHK = range(10, 22)
 _NPAR = 5      # mu, hip_min_height_m, head_min_height_m, knee_min_height_m, max_joint_rate_radps
@@ -107,25 +113,19 @@ class PlantConfig:
     params_path: Optional[str] = None
 
     def __post_init__(self):
-        def positive(name):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
         for name in ("internal_step_s", "mu", "max_joint_rate_radps", "guard_tolerance_m",
                      "trailing_foot_tolerance_mps"):
-            positive(name)
+            checks.number(name, getattr(self, name), gt=0)
         for name in ("impulse_spread_s", "push_contact_window_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}: must be a finite number >= 0, got {v!r}")
-        if not math.isfinite(self.push_impulse_ns):
-            raise ValueError(f"push_impulse_ns: must be finite, got {self.push_impulse_ns!r}")
-        if self.push_time_s is not None and not (math.isfinite(self.push_time_s) and self.push_time_s >= 0):
-            raise ValueError(f"push_time_s: must be >= 0 or None, got {self.push_time_s!r}")
-        if int(self.block_substeps) < 1:
-            raise ValueError(f"block_substeps: must be >= 1, got {self.block_substeps!r}")
-        self.mass_factors = tuple(float(x) for x in self.mass_factors)
-        self.inertia_factors = tuple(float(x) for x in self.inertia_factors)
+            checks.number(name, getattr(self, name), ge=0)
+        checks.number("push_impulse_ns", self.push_impulse_ns)
+        if self.push_time_s is not None:
+            checks.number("push_time_s", self.push_time_s, ge=0)
+        checks.integer("block_substeps", self.block_substeps, ge=1)
+        checks.integer("guard_max_iterations", self.guard_max_iterations, ge=1)
+        self.mass_factors = checks.numbers("mass_factors", self.mass_factors, length=5, gt=0)
+        self.inertia_factors = checks.numbers("inertia_factors", self.inertia_factors, length=5,
+                                              gt=0)
 
 
 @dataclass
@@ -173,9 +173,9 @@ def _fused_block(model: BipedModel, n: int) -> ca.Function:
     finite when the state is not).
     """
     x = ca.SX.sym("x", 14 + n + _NPAR)
-    q, qd, u = x[0:5], x[5:10], x[10:14]
-    dts = x[14:14 + n]
-    mu, hip_min, head_min, knee_min, qd_max = (x[14 + n + i] for i in range(_NPAR))
+    q, qd, u = x[_IN_Q], x[_IN_QD], x[_IN_U]
+    dts = x[_IN_DT:_IN_DT + n]
+    mu, hip_min, head_min, knee_min, qd_max = (x[_IN_DT + n + i] for i in range(_NPAR))
     z_prev = model.points(q)[1, 5]
     cols = []
     cum = 0
@@ -201,7 +201,7 @@ def _fused_block(model: BipedModel, n: int) -> ca.Function:
 def _probe(model: BipedModel) -> ca.Function:
     """One RK4 step of length s: x = [q, qd, u, s] -> [q(5), qd(5), swing x, z, vz]."""
     x = ca.SX.sym("x", 15)
-    q, qd = model.rk4_step(x[0:5], x[5:10], x[10:14], x[14])
+    q, qd = model.rk4_step(x[_IN_Q], x[_IN_QD], x[_IN_U], x[_IN_DT])
     pts = model.points(q)
     vz = model.swing_foot_velocity(q, qd)[1]
     return ca.Function("plant_probe", [x], [ca.vertcat(q, qd, pts[0, 5], pts[1, 5], vz)], {"cse": True})
@@ -211,7 +211,7 @@ def _sensors(model: BipedModel) -> ca.Function:
     """x = [q, qd, u] -> [qdd(5), ground force(2), torso CoM acceleration(2), points(12, x/z
     per point), swing foot velocity(2)]."""
     x = ca.SX.sym("x", 14)
-    q, qd, u = x[0:5], x[5:10], x[10:14]
+    q, qd, u = x[_IN_Q], x[_IN_QD], x[_IN_U]
     qdd = model.forward_dynamics(q, qd, u)
     force = model.ground_reaction(q, qd, qdd)
     jac = model.torso_com_jacobian(q)
@@ -256,11 +256,6 @@ class Plant:
         """True once the fused functions run as compiled C."""
         return bool(self._compiled)
 
-    def prepare(self) -> bool:
-        """Compile the fused functions now (else on the first advance()); True if compiled."""
-        self._ensure_compiled()
-        return self.compiled
-
     def _ensure_compiled(self):
         if self._compiled is not None:
             return
@@ -276,7 +271,7 @@ class Plant:
 
     def _use(self, block: ca.Function, probe: ca.Function, sensors: ca.Function):
         self._block, self._probe, self._sensors = BufferedFunction(block), BufferedFunction(probe), BufferedFunction(sensors)
-        self._block.x[14 + self._n:] = self._par
+        self._block.x[_IN_DT + self._n:] = self._par
 
     def reset(self, q, qd, stance_leg: str = "left", t_s: float = 0.0):
         """Start from chain state (q, qd) with ``stance_leg`` on the ground at world x = 0."""
@@ -309,7 +304,7 @@ class Plant:
         lim = self.effort_limit_nm
         return np.minimum(np.maximum(np.asarray(u, dtype=float).reshape(4), -lim), lim)
 
-    def advance(self, u, du_switch=None, duration_s: float = 1e-3) -> list[PlantEvent]:
+    def advance(self, u, du_switch, duration_s: float) -> list[PlantEvent]:
         """Integrate for ``duration_s`` with torques ``u`` (4, saturated at the effort limit)
         held; ``du_switch`` (4, N m s) are the joint impulses applied at a heel strike inside
         this call. Both are in the chain labels of the stance leg at the call's start; after a
@@ -374,15 +369,15 @@ class Plant:
         N = self._n
         blk_fn = self._block
         x = blk_fn.x
-        x[10:14] = u
+        x[_IN_U] = u
         for start in range(0, n_sub, N):
             stop = min(start + N, n_sub)
             m = stop - start
-            x[0:5] = self.q
-            x[5:10] = self.qd
-            x[14:14 + m] = dts[start:stop]
+            x[_IN_Q] = self.q
+            x[_IN_QD] = self.qd
+            x[_IN_DT:_IN_DT + m] = dts[start:stop]
             if m < N:
-                x[14 + m:14 + N] = 0.0                     # padded substeps: dt = 0, no change
+                x[_IN_DT + m:_IN_DT + N] = 0.0                     # padded substeps: dt = 0, no change
             Y = blk_fn.call()
             j = m - 1
             chk = Y[_CHK, j]
@@ -443,7 +438,7 @@ class Plant:
         tol = self.config.guard_tolerance_m
         probe = self._probe
         x = probe.x
-        x[0:5], x[5:10], x[10:14] = q0, qd0, u
+        x[_IN_Q], x[_IN_QD], x[_IN_U] = q0, qd0, u
         a, fa, b, fb = 0.0, float(z0), float(dt), float(z1)
         best = None
         side = 0
@@ -451,9 +446,9 @@ class Plant:
             s = (a * fb - b * fa) / (fb - fa) if fb != fa else 0.5 * (a + b)
             if not (a < s < b):
                 s = 0.5 * (a + b)
-            x[14] = s
+            x[_IN_DT] = s
             r = probe.call()[:, 0].copy()
-            fs = r[11]
+            fs = r[_SWZ]
             best = (s, r)
             if abs(fs) < tol or b - a < 1e-15:
                 break
@@ -472,7 +467,7 @@ class Plant:
     def _heel_strike(self, q0, qd0, u, t0, dt, z0, col, du) -> PlantEvent:
         cfg = self.config
         s, r = self._locate(q0, qd0, u, dt, z0, col[_SWZ])
-        q_minus, qd_minus = r[0:5].copy(), r[5:10].copy()
+        q_minus, qd_minus = r[_Q].copy(), r[_QD].copy()
         self.t = float(t0 + s)
         spread = cfg.impulse_spread_s > 0
         du_map = np.zeros(4) if spread else du
@@ -480,7 +475,7 @@ class Plant:
         qp, qdp, lam, vtr = _col(qp), _col(qdp), _col(lam), _col(vtr)
         extra = dict(ground_impulse_ns=lam, trailing_foot_velocity_mps=vtr, joint_impulse_nms=du_map,
                      commanded_joint_impulse_nms=du.copy(), q_minus=q_minus, qd_minus=qd_minus,
-                     q_plus=qp, qd_plus=qdp, swing_foot_height_m=float(r[11]))
+                     q_plus=qp, qd_plus=qdp, swing_foot_height_m=float(r[_SWZ]))
         if not (lam[1] > 0 and abs(lam[0]) <= cfg.mu * lam[1]):
             self.q, self.qd = q_minus, qd_minus
             return self._fall("slip at heel strike", **extra)
@@ -494,7 +489,7 @@ class Plant:
             if not ok:
                 self.q, self.qd = q_minus, qd_minus
                 return self._fall("trailing foot pushed into the ground", **extra)
-        self.stance_foot_x += float(r[10])
+        self.stance_foot_x += float(r[_SWX])
         self.q, self.qd = qp, qdp
         self.stance_leg = other_leg(self.stance_leg)
         self.step_index += 1
@@ -542,7 +537,7 @@ class Plant:
     # ------------------------------------------------------------------ sensors
     def _sensor_values(self, u) -> dict:
         sens = self._sensors
-        sens.x[0:5], sens.x[5:10], sens.x[10:14] = self.q, self.qd, u
+        sens.x[_IN_Q], sens.x[_IN_QD], sens.x[_IN_U] = self.q, self.qd, u
         v = sens.call()[:, 0].copy()
         return {"qdd": v[0:5], "force": v[5:7], "torso_acc": v[7:9],
                 "points": v[9:21].reshape(6, 2).T, "swing_vel": v[21:23]}
@@ -589,4 +584,5 @@ class Plant:
                 "swing_foot_velocity_mps": s["swing_vel"]}
 
     def energy(self) -> float:
+        """Total mechanical energy of the current state (J, the true model)."""
         return self.model.total_energy(self.q, self.qd)

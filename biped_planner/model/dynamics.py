@@ -281,9 +281,11 @@ class BipedModel:
                             trailing_foot_velocity=_vec(vtr), qde_plus=_vec(qdep))
 
     def total_energy(self, q, qd) -> float:
+        """Kinetic plus potential energy (J) of the pinned chain."""
         return float(np.sum(_vec(self.energy(q, qd))))
 
     def point(self, q, name: str) -> np.ndarray:
+        """One named point (POINT_NAMES) of the chain, (x, z) relative to the stance foot (m)."""
         return _vec(self.points(q)[:, POINT_NAMES.index(name)])
 
 

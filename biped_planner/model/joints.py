@@ -36,6 +36,7 @@ _ACTUATED_INDEX = [PHYSICAL_JOINTS.index(name) for name in ACTUATED_PHYSICAL]
 
 
 def other_leg(leg: str) -> str:
+    """The other leg of ``leg`` (ValueError naming stance_leg if it is no leg)."""
     if leg not in LEGS:
         raise ValueError(f"stance_leg: must be 'left' or 'right', got {leg!r}")
     return LEGS[1 - LEGS.index(leg)]

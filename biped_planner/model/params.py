@@ -11,13 +11,13 @@ chain the links are, in the paper's numbering:
 from __future__ import annotations
 
 import dataclasses
-import math
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
 
+from .. import checks
 from .joints import ACTUATED_JOINTS
 
 #: Link kinds in chain order (paper's links 1..5).
@@ -25,7 +25,7 @@ CHAIN_LINK_KINDS = ("shank", "thigh", "torso", "thigh", "shank")
 LINK_KINDS = ("shank", "thigh", "torso")
 
 
-class ParamsError(ValueError):
+class ParamsError(checks.FieldError):
     """A parameter file is malformed; the message starts with the offending key."""
 
 
@@ -55,6 +55,7 @@ class RobotParams:
     inertia_factors: tuple[float, float, float, float, float] = (1.0,) * 5
 
     def link(self, kind: str) -> Link:
+        """The nominal link of a kind (shank, thigh or torso)."""
         return {"shank": self.shank, "thigh": self.thigh, "torso": self.torso}[kind]
 
     def chain_links(self) -> tuple[Link, ...]:
@@ -67,19 +68,20 @@ class RobotParams:
 
     @property
     def total_mass_kg(self) -> float:
+        """Mass of the five chain links with the mismatch factors (kg)."""
         return sum(link.mass_kg for link in self.chain_links())
 
     @property
     def leg_length_m(self) -> float:
+        """Shank plus thigh (m): the longest span of a leg."""
         return self.shank.length_m + self.thigh.length_m
 
     def with_factors(self, mass_factors=None, inertia_factors=None) -> "RobotParams":
         """A copy with per-chain-link mass / inertia factors (plant model mismatch)."""
-        mf = tuple(float(x) for x in (mass_factors if mass_factors is not None else self.mass_factors))
-        inf = tuple(float(x) for x in (inertia_factors if inertia_factors is not None else self.inertia_factors))
-        for name, vals in (("mass_factors", mf), ("inertia_factors", inf)):
-            if len(vals) != 5 or not all(math.isfinite(v) and v > 0 for v in vals):
-                raise ParamsError(f"{name}: need 5 finite factors > 0, got {vals}")
+        mf = self.mass_factors if mass_factors is None else mass_factors
+        inf = self.inertia_factors if inertia_factors is None else inertia_factors
+        mf = checks.numbers("mass_factors", mf, length=5, gt=0, error=ParamsError)
+        inf = checks.numbers("inertia_factors", inf, length=5, gt=0, error=ParamsError)
         return dataclasses.replace(self, mass_factors=mf, inertia_factors=inf)
 
     def to_dict(self) -> dict[str, Any]:
@@ -92,20 +94,13 @@ class RobotParams:
         }
 
 
-def _number(tree: Mapping[str, Any], key: str, path: str, *, positive: bool = True) -> float:
+def _number(tree: Mapping[str, Any], key: str, path: str) -> float:
+    """The number > 0 at ``tree[key]`` (``path`` names it in errors)."""
     if not isinstance(tree, Mapping):
         raise ParamsError(f"{path.rsplit('.', 1)[0]}: must be a mapping, got {type(tree).__name__}")
     if key not in tree:
         raise ParamsError(f"{path}: missing key")
-    value = tree[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParamsError(f"{path}: must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ParamsError(f"{path}: must be finite, got {value}")
-    if positive and value <= 0:
-        raise ParamsError(f"{path}: must be > 0, got {value}")
-    return value
+    return checks.number(path, tree[key], gt=0, error=ParamsError)
 
 
 def _mapping(tree: Mapping[str, Any], key: str, path: str) -> Mapping[str, Any]:
@@ -148,6 +143,7 @@ def params_from_dict(tree: Mapping[str, Any]) -> RobotParams:
 
 
 def default_params_path() -> Path:
+    """The shipped parameter file of the paper's robot (Table 1)."""
     return Path(str(resources.files("biped_planner.model") / "data" / "robots" / "table1.yaml"))
 
 

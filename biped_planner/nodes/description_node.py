@@ -16,6 +16,7 @@ from biped_planner.ros.runtime import run_node
 
 
 class DescriptionNode(Node):
+    """Publishes the robot's URDF on /robot_description (see the module docstring)."""
     def __init__(self, **kwargs):
         super().__init__("robot_description", **kwargs)
         which = self.declare_parameter("urdf", "biped").value
@@ -30,6 +31,7 @@ class DescriptionNode(Node):
 
 
 def main(args=None) -> int:
+    """Executable ``description_node``."""
     return run_node(DescriptionNode, args)
 
 

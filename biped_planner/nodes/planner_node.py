@@ -32,12 +32,20 @@ from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.params import load_params
 from biped_planner.planner import Planner
 from biped_planner.ros.markers import robot_markers
-from biped_planner.ros.messages import SPEC_FIELDS, failure_msg, plan_to_msg, spec_from_request
+from biped_planner.ros.messages import (
+    SPEC_FIELDS,
+    TRAJECTORY_RATE_HZ,
+    failure_msg,
+    plan_to_msg,
+    spec_from_request,
+)
 from biped_planner.ros.qos import LATCHED, RELIABLE
 from biped_planner.ros.runtime import counted_publisher, run_node
 
 
 class PlannerNode(Node):
+    """The upper level's node: plans on requests, publishes the plan in force (see the module
+    docstring)."""
     def __init__(self, **kwargs):
         super().__init__("planner", **kwargs)
         defaults = GaitSpec()
@@ -45,7 +53,7 @@ class PlannerNode(Node):
             self.declare_parameter(f, getattr(defaults, f))
         params_file = self.declare_parameter("params_file", "").value
         nodes = self.declare_parameter("nodes", PlannerOptions.nodes).value
-        self.trajectory_rate_hz = float(self.declare_parameter("trajectory_rate_hz", 200.0).value)
+        self.trajectory_rate_hz = float(self.declare_parameter("trajectory_rate_hz", TRAJECTORY_RATE_HZ).value)
         markers_rate = float(self.declare_parameter("markers_rate_hz", 30.0).value)
         self.model = BipedModel(load_params(params_file or None))
         self.planner = Planner(self.model, PlannerOptions(nodes=int(nodes)),
@@ -95,6 +103,7 @@ class PlannerNode(Node):
             self._cv.notify()
 
     def idle(self) -> bool:
+        """True when no request is queued or being solved."""
         with self._cv:
             return self._queued is None and not self._busy
 
@@ -154,6 +163,7 @@ class PlannerNode(Node):
                                                self.get_clock().now().to_msg()))
 
     def destroy_node(self):
+        """Stop the planner's worker thread, then destroy the node."""
         with self._cv:
             self._stop = True
             self._cv.notify()
@@ -162,6 +172,7 @@ class PlannerNode(Node):
 
 
 def main(args=None) -> int:
+    """Executable ``planner_node``."""
     return run_node(PlannerNode, args)
 
 

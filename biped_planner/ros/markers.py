@@ -34,6 +34,8 @@ def _marker(mid, kind, stamp, color, scale):
 
 
 def robot_markers(model, joint_state, contact, stamp) -> MarkerArray:
+    """The robot as a MarkerArray in the frame ``world``: links, joints, feet, the CoM and the
+    ground, from a JointState and the ContactState (stance leg, stance foot x)."""
     q, _ = chain_state_from_joint_state(joint_state, contact.stance_leg)
     P = np.asarray(model.points(q), float)                       # 2 x 6, stance foot at origin
     P[0] += contact.stance_foot_x_m

@@ -19,6 +19,8 @@ from biped_planner.model.joints import CHAIN_JOINTS, PHYSICAL_JOINTS, physical_t
 from biped_planner.plan import Plan
 from biped_planner.trajectory import SwingPath
 
+#: Sampling rate (Hz) of the trajectory a GaitPlan carries (the planner node's default).
+TRAJECTORY_RATE_HZ = 200.0
 SPEC_FIELDS = ("stride_m", "period_s", "impulse_weight", "use_impulse", "modes", "swing_height_m",
                "touchdown_speed_mps", "method", "torso")
 
@@ -29,6 +31,7 @@ def spec_from_request(msg: GaitRequest) -> GaitSpec:
 
 
 def request_from_spec(spec: GaitSpec) -> GaitRequest:
+    """The GaitRequest of a spec (the inverse of :func:`spec_from_request`)."""
     msg = GaitRequest()
     for f in SPEC_FIELDS:
         setattr(msg, f, getattr(spec, f))
@@ -45,6 +48,8 @@ def _finite(x: float) -> float:
 
 
 def joint_trajectory(plan: Plan, rate_hz: float, stamp=None) -> JointTrajectory:
+    """The plan sampled at ``rate_hz`` as a JointTrajectory of the chain joints (positions,
+    velocities, accelerations, efforts); empty for a failed plan."""
     traj = JointTrajectory()
     if stamp is not None:
         traj.header.stamp = stamp
@@ -65,7 +70,9 @@ def joint_trajectory(plan: Plan, rate_hz: float, stamp=None) -> JointTrajectory:
     return traj
 
 
-def plan_to_msg(plan: Plan, stamp=None, rate_hz: float = 200.0, message: str | None = None) -> GaitPlan:
+def plan_to_msg(plan: Plan, stamp=None, rate_hz: float = TRAJECTORY_RATE_HZ,
+                message: str | None = None) -> GaitPlan:
+    """The GaitPlan of a plan (its trajectory sampled at ``rate_hz``)."""
     msg = GaitPlan()
     if stamp is not None:
         msg.header.stamp = stamp

@@ -7,6 +7,8 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
+from biped_controller.control.config import CONTROL_PERIOD_S
+
 
 def bench_loop(steps: int = 10, out=print) -> dict:
     from biped_controller.app.closed_loop import run_loop
@@ -22,12 +24,13 @@ def bench_loop(steps: int = 10, out=print) -> dict:
         recorded = run_demo(DemoConfig(steps=steps, eigenvalue=False, bag_dir=str(Path(tmp) / "bag"),
                                        analyze=False), progress=lambda line: None)
     lat = ros["controller_latency_s"]
-    result = {"steps": steps, "control_rate_hz": 1000.0,
+    ticks = ros["sim_time_s"] / CONTROL_PERIOD_S
+    result = {"steps": steps, "control_rate_hz": 1.0 / CONTROL_PERIOD_S,
               "ros_real_time_factor": ros["real_time_factor"],
               "ros_recorded_real_time_factor": recorded["real_time_factor"],
               "bare_real_time_factor": bare.sim_time_s / bare.wall_time_s,
               "controller_callback_p50_us": 1e6 * lat["p50"], "controller_callback_p99_us": 1e6 * lat["p99"],
-              "messages_per_tick": {k: v / max(ros["sim_time_s"] * 1000.0, 1) for k, v in
+              "messages_per_tick": {k: v / max(ticks, 1) for k, v in
                                     ros["messages_per_topic"].items()}}
     out(f"Closed loop, lockstep, 1 kHz control, {steps} steps of the default gait:")
     out(f"  over ROS (3 nodes, one process, EventsExecutor): {result['ros_real_time_factor']:.2f}x real time")
