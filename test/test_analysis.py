@@ -20,8 +20,8 @@ import pytest
 from biped_controller.analysis import FIGURES, analyze_bag
 
 SHARE = Path(sys.prefix) / "share"
-PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-              "uint32", "int64", "uint64", "string", "wstring"}
+PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
+              "int32", "uint32", "int64", "uint64", "string", "wstring"}
 STEPS = 6
 
 
@@ -78,17 +78,21 @@ def write_bag(folder: Path, records, skip=()) -> Path:
             if topic in skip:
                 continue
             if type_name not in schemas:
-                schemas[type_name] = w.register_schema(type_name, "ros2msg", ros2msg_schema(type_name).encode())
+                schemas[type_name] = w.register_schema(type_name, "ros2msg",
+                                                       ros2msg_schema(type_name).encode())
             if topic not in channels:
                 channels[topic] = w.register_channel(topic, "cdr", schemas[type_name])
-            w.add_message(channels[topic], log_time=t_ns, publish_time=t_ns, data=serialize_message(msg))
+            w.add_message(channels[topic], log_time=t_ns, publish_time=t_ns,
+                          data=serialize_message(msg))
             counts[topic] = counts.get(topic, 0) + 1
             types[topic] = type_name
         w.finish()
     times = [r[3] for r in records if r[0] not in skip]
     topics = "".join(
-        f"    - topic_metadata:\n        name: {t}\n        type: {types[t]}\n        serialization_format: cdr\n"
-        f"        offered_qos_profiles: []\n        type_description_hash: ''\n      message_count: {n}\n"
+        f"    - topic_metadata:\n        name: {t}\n        type: {types[t]}\n"
+        f"        serialization_format: cdr\n"
+        f"        offered_qos_profiles: []\n        type_description_hash: ''\n"
+        f"      message_count: {n}\n"
         for t, n in counts.items())
     (folder / "metadata.yaml").write_text(
         "rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n"
@@ -99,7 +103,8 @@ def write_bag(folder: Path, records, skip=()) -> Path:
         f"  relative_file_paths:\n    - {mcap_path.name}\n"
         f"  files:\n    - path: {mcap_path.name}\n"
         f"      starting_time:\n        nanoseconds_since_epoch: {min(times)}\n"
-        f"      duration:\n        nanoseconds: {max(times) - min(times)}\n      message_count: {sum(counts.values())}\n"
+        f"      duration:\n        nanoseconds: {max(times) - min(times)}\n"
+        f"      message_count: {sum(counts.values())}\n"
         "  custom_data: ~\n  ros_distro: jazzy\n")
     return folder
 
@@ -145,7 +150,8 @@ def simulate(plan, steps: int, plant_config=None):
         st, ns = stamp(plant.t)
         recs.append(("/clock", "rosgraph_msgs/msg/Clock", Clock(clock=st), ns))
         names, pos, vel, eff = plant.physical_joint_state()
-        js = JointState(name=names, position=pos.tolist(), velocity=vel.tolist(), effort=eff.tolist())
+        js = JointState(name=names, position=pos.tolist(), velocity=vel.tolist(),
+                        effort=eff.tolist())
         js.header.stamp = st
         recs.append(("/joint_states", "sensor_msgs/msg/JointState", js, ns))
         imu = Imu()
@@ -154,8 +160,9 @@ def simulate(plan, steps: int, plant_config=None):
         imu.orientation.w, imu.orientation.y = math.cos(pitch / 2), math.sin(pitch / 2)
         recs.append(("/biped/imu", "sensor_msgs/msg/Imu", imu, ns))
         c = plant.contact_state()
-        cs = ContactState(stance_leg=plant.stance_leg, left_in_contact=c["left"], right_in_contact=c["right"],
-                          step_index=plant.step_index, ground_force=[float(x) for x in c["ground_force_n"]],
+        cs = ContactState(stance_leg=plant.stance_leg, left_in_contact=c["left"],
+                          right_in_contact=c["right"], step_index=plant.step_index,
+                          ground_force=[float(x) for x in c["ground_force_n"]],
                           stance_foot_x_m=float(plant.stance_foot_x), fallen=plant.fallen,
                           fall_reason=plant.fall_reason)
         cs.header.stamp = st
@@ -166,9 +173,11 @@ def simulate(plan, steps: int, plant_config=None):
             ctl.start_step(plant.t, plant.q, plant.qd, step)
         leg = plant.stance_leg
         ws = WalkerState(joint_names=list(ACTUATED_JOINTS), step_index=step, stance_leg=leg,
-                         stride_m=float(plan.spec.stride_m), period_s=float(plan.period_s), fallen=plant.fallen)
+                         stride_m=float(plan.spec.stride_m), period_s=float(plan.period_s),
+                         fallen=plant.fallen)
         ws.header.stamp = st
-        ws.feedback.positions, ws.feedback.velocities = plant.q[1:5].tolist(), plant.qd[1:5].tolist()
+        ws.feedback.positions = plant.q[1:5].tolist()
+        ws.feedback.velocities = plant.qd[1:5].tolist()
         if plant.fallen:
             u, du = ctl.safe_output(plant.qd), np.zeros(4)
             ws.mode, ws.reason = "stopped", f"robot fell: {plant.fall_reason}"
@@ -211,7 +220,8 @@ def report(run, tmp_path_factory):
 # ----------------------------------------------------------------------------- tests
 def test_every_figure_and_the_reports_are_written(report):
     rep, out = report
-    assert rep["problems"] == [] and rep["missing_topics"] == [], (rep["problems"], rep["missing_topics"])
+    assert rep["problems"] == [] and rep["missing_topics"] == [], \
+        (rep["problems"], rep["missing_topics"])
     assert sorted(Path(f).name for f in rep["figures"]) == sorted(FIGURES)
     for f in rep["figures"]:
         assert Path(f).stat().st_size > 10_000, f
@@ -227,9 +237,11 @@ def test_steps_strides_and_tracking(run, report):
     assert rep["steps"] == STEPS == plant.step_index and rep["fell"] is False
     strikes = [e for e in plant.events if e.kind == "heel_strike"]
     # the step time is the strike itself (the plant ends the control period there)
-    np.testing.assert_allclose([e["time_s"] for e in rep["step_events"]], [e.time_s for e in strikes], atol=1e-9)
-    np.testing.assert_allclose([e["stride_m"] for e in rep["step_events"]], plan.spec.stride_m, atol=2e-3)
-    np.testing.assert_allclose([e["duration_s"] for e in rep["step_events"]], plan.period_s, atol=5e-3)
+    events = rep["step_events"]
+    np.testing.assert_allclose([e["time_s"] for e in events], [e.time_s for e in strikes],
+                               atol=1e-9)
+    np.testing.assert_allclose([e["stride_m"] for e in events], plan.spec.stride_m, atol=2e-3)
+    np.testing.assert_allclose([e["duration_s"] for e in events], plan.period_s, atol=5e-3)
     rms = rep["tracking"]["rms_error_rad"]
     assert set(rms) == {"stance_knee", "stance_hip", "swing_hip", "swing_knee"}
     assert all(math.isfinite(v) and v < math.radians(0.05) for v in rms.values()), rms
@@ -282,8 +294,10 @@ def test_efforts_from_walker_state_without_commands(run, report, tmp_path):
     c = rep["costs"]
     assert c["effort_source"].startswith("/biped/walker_state output.effort")
     # the same efforts and rates, through the other topic
-    assert c["J_L_per_step_mean"] == pytest.approx(report[0]["costs"]["J_L_per_step_mean"], rel=1e-9)
-    assert rep["energy"]["cost_of_transport"] == pytest.approx(report[0]["energy"]["cost_of_transport"], rel=1e-9)
+    full = report[0]
+    assert c["J_L_per_step_mean"] == pytest.approx(full["costs"]["J_L_per_step_mean"], rel=1e-9)
+    assert rep["energy"]["cost_of_transport"] == pytest.approx(full["energy"]["cost_of_transport"],
+                                                               rel=1e-9)
     assert "J_H_per_switch" not in c and "J_H: skipped (no /biped/command)" in rep["notes"]
 
 
@@ -321,3 +335,108 @@ def test_not_a_bag(tmp_path):
         analyze_bag(tmp_path, tmp_path / "out")
     with pytest.raises(BagError, match="no such file"):
         analyze_bag(tmp_path / "nope", tmp_path / "out")
+
+
+# ----------------------------------------------------------------------------- the free functions
+def test_sections_are_free_functions_of_the_run_data(run, report, tmp_path):
+    """Built from the bag, the run data gives each section alone, in any order, the report's
+    numbers; its chain states are those of the messages module's conversion."""
+    from biped_controller.analysis import metrics
+    from biped_controller.analysis.read import read_bag
+    from biped_controller.analysis.run import run_data
+    from biped_planner.ros.messages import chain_state_from_joint_state
+
+    plan, recs, _ = run
+    model = plan.evaluator().model
+    rd = run_data(read_bag(write_bag(tmp_path / "walk", recs)))
+    joint_states = [m for topic, _, m, _ in recs if topic == "/joint_states"]
+    assert len(rd.chain.q_rad) == len(joint_states)
+    for i in (0, len(joint_states) // 2, len(joint_states) - 1):
+        q, qd = chain_state_from_joint_state(joint_states[i], rd.chain.stance_leg[i])
+        np.testing.assert_array_equal(rd.chain.q_rad[i], q)
+        np.testing.assert_array_equal(rd.chain.qd_rad_s[i], qd)
+    steps = metrics.steps(rd)
+    plans = metrics.plans(rd, model, metrics.plan_reader())
+    efforts = metrics.efforts(rd)
+    costs = metrics.costs(rd, efforts, steps, plans, model)       # before energy: no order
+    energy = metrics.energy(rd, efforts, steps, plans, model)
+    rep = report[0]
+    assert steps.count == rep["steps"] == STEPS
+    assert [e.time_s for e in steps.strikes] == [e["time_s"] for e in rep["step_events"]]
+    assert costs.effort.J_L_per_step == rep["costs"]["J_L_per_step"]
+    assert costs.impulse.J_H_per_switch == rep["costs"]["J_H_per_switch"]
+    assert costs.J_per_step == rep["costs"]["J_per_step"]
+    assert energy.cost_of_transport == rep["energy"]["cost_of_transport"]
+    assert metrics.tracking(rd).rms_error_rad == rep["tracking"]["rms_error_rad"]
+
+
+def test_sections_on_a_hand_built_run():
+    """RunData is plain data: a contact series alone gives steps and the fall; what it lacks
+    is said in notes, not raised."""
+    from biped_controller.analysis import metrics
+    from biped_controller.analysis.run import ContactSeries, RunData
+
+    stamp_ns = np.arange(6, dtype=np.int64) * 100_000_000                # 0.1 s apart
+    contact = ContactSeries(
+        stamp_ns=stamp_ns, time_s=stamp_ns * 1e-9, stance_leg=("left",) * 3 + ("right",) * 3,
+        step_index=np.array([0, 0, 0, 1, 1, 1]), ground_force_n=np.zeros((6, 2)),
+        stance_foot_x_m=np.array([0.0, 0.0, 0.0, 0.2, 0.2, 0.2]),
+        fallen=np.array([False] * 5 + [True]), fall_reason=("",) * 5 + ("torso down",))
+    rd = RunData(joints=None, contact=contact, command=None, walker=None, plan_msgs=(), chain=None)
+    steps = metrics.steps(rd)
+    assert steps.source == "/biped/contact" and steps.count == 1 and steps.notes == ()
+    (strike,) = steps.strikes
+    assert strike.stance_leg == "right" and strike.stamp_ns == 300_000_000
+    assert strike.duration_s == pytest.approx(0.3) and strike.stride_m == pytest.approx(0.2)
+    fall = metrics.fall(rd)
+    assert fall.fell is True and fall.event.reason == "torso down"
+    assert fall.event.time_s == pytest.approx(0.5) and fall.controller_modes is None
+    efforts = metrics.efforts(rd)
+    assert efforts.source is None and efforts.notes[-1].startswith("energy, COT, J_L: skipped")
+    plans = metrics.plans(rd, model=None)
+    assert plans.plans == () and plans.notes[0].startswith("no /biped/gait_plan")
+    assert metrics.energy(rd, efforts, steps, plans, model=None) is None
+    costs = metrics.costs(rd, efforts, steps, plans, model=None)
+    assert costs.effort is None and costs.impulse is None
+    assert costs.notes == ("J_H: skipped (no /biped/command)",)
+    assert metrics.tracking(rd) is None and metrics.time_range(rd) == pytest.approx((0.0, 0.5))
+
+
+def test_a_plan_message_that_cannot_be_evaluated_is_a_problem(run):
+    from biped_controller.analysis import metrics
+    from biped_controller.analysis.run import RunData
+    from biped_planner.ros.messages import plan_from_msg, plan_to_msg
+
+    plan = run[0]
+    msg = plan_to_msg(plan)
+    msg.request_id, msg.swing_params = "no-swing", []
+    rd = RunData(joints=None, contact=None, command=None, walker=None, plan_msgs=(msg,), chain=None)
+    plans = metrics.plans(rd, plan.evaluator().model, plan_from_msg)
+    assert plans.problems == ("plan 'no-swing': not evaluable (no swing_params)",)
+    assert plans.plans[0].evaluated is None and plans.used == plans.plans
+
+
+def test_a_bug_propagates_instead_of_becoming_a_problem(run, tmp_path):
+    """A broken model (no effort_limit, read by the torques figure) raises from analyze_bag."""
+    model = run[0].evaluator().model
+
+    class NoEffortLimit:
+        def __getattr__(self, name):
+            if name == "effort_limit":
+                raise AttributeError(name)
+            return getattr(model, name)
+
+    bag = write_bag(tmp_path / "walk", run[1], skip={"/biped/gait_plan"})
+    with pytest.raises(AttributeError, match="effort_limit"):
+        analyze_bag(bag, tmp_path / "out", model=NoEffortLimit())
+
+
+def test_the_analysis_does_not_import_rclpy(report, tmp_path):
+    import subprocess
+
+    code = ("import sys\nfrom biped_controller.analysis import analyze_bag\n"
+            "rep = analyze_bag(sys.argv[1], sys.argv[2])\n"
+            "assert rep['steps'] > 0 and 'rclpy' not in sys.modules, sorted(sys.modules)\n")
+    bag = Path(report[0]["files"][0]).parent
+    subprocess.run([sys.executable, "-c", code, str(bag), str(tmp_path / "out")], check=True,
+                   timeout=300)
