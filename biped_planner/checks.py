@@ -86,7 +86,7 @@ def arg_type(check: Callable, parse: Callable = float, **bounds) -> Callable[[st
         try:
             value = parse(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"not a {parse.__name__}: {text!r}") from None
+            raise argparse.ArgumentTypeError(f"cannot read {text!r} as {parse.__name__}") from None
         try:
             return check("value", value, **bounds)
         except FieldError as exc:

@@ -76,8 +76,9 @@ __all__ = ["plan_collocation", "CollocationPlan", "CollocationTranscription", "t
 
 DEFAULT_INTERVALS = 40
 COLLOCATION_SCHEME = "hermite-simpson"
-COLLOCATION_SCHEME_DOC = ("Hermite-Simpson direct collocation on a uniform grid of N intervals: q, qd, u "
-                          "at the 2N+1 knots and midpoints; q cubic and qd, u quadratic on each interval")
+COLLOCATION_SCHEME_DOC = ("Hermite-Simpson direct collocation on a uniform grid of N intervals: "
+                          "q, qd, u at the 2N+1 knots and midpoints; q cubic and qd, u quadratic "
+                          "on each interval")
 
 # NLP parameter vector layout
 P_STRIDE, P_PERIOD, P_W, P_VTD, P_FSCALE, P_BUMP = range(6)
@@ -116,7 +117,8 @@ def _state_function(model: BipedModel) -> ca.Function:
     to rounding); ``ankle_kinematic`` = inverse_dynamics(q, qd, q'')[0] is the ankle torque the
     interpolated joint path itself would need (the passive-ankle residual of the interpolant).
     """
-    q, qd, u, qdd_kin = ca.SX.sym("q", 5), ca.SX.sym("qd", 5), ca.SX.sym("u", 4), ca.SX.sym("qdd_kin", 5)
+    q, qd, u, qdd_kin = (ca.SX.sym("q", 5), ca.SX.sym("qd", 5), ca.SX.sym("u", 4),
+                         ca.SX.sym("qdd_kin", 5))
     qdd = model.forward_dynamics(q, qd, u)
     tau = model.inverse_dynamics(q, qd, qdd)
     force = model.ground_reaction(q, qd, qdd)
@@ -149,9 +151,13 @@ def interpolate(grid_t, grid_q, grid_qd, grid_u, times):
     s = ((times - tk[k]) / h)[:, None]
     i0, im, i1 = 2 * k, 2 * k + 1, 2 * k + 2
     L0, Lm, L1 = 2 * (s - 0.5) * (s - 1), -4 * s * (s - 1), 2 * s * (s - 0.5)
-    I0, Im, I1 = (2 / 3) * s ** 3 - 1.5 * s ** 2 + s, -(4 / 3) * s ** 3 + 2 * s ** 2, (2 / 3) * s ** 3 - 0.5 * s ** 2
+    I0, Im, I1 = ((2 / 3) * s ** 3 - 1.5 * s ** 2 + s, -(4 / 3) * s ** 3 + 2 * s ** 2,
+                  (2 / 3) * s ** 3 - 0.5 * s ** 2)
     D0, Dm, D1 = 4 * s - 3, 4 - 8 * s, 4 * s - 1
-    quad = lambda a, w0, wm, w1: w0 * a[i0] + wm * a[im] + w1 * a[i1]
+
+    def quad(a, w0, wm, w1):
+        return w0 * a[i0] + wm * a[im] + w1 * a[i1]
+
     hh = h[:, None]
     qd = quad(grid_qd, L0, Lm, L1)
     q = grid_q[i0] + hh * quad(grid_qd, I0, Im, I1)
@@ -185,22 +191,25 @@ class CollocationTranscription:
     end conditions: the old stance foot leaves at rest, v = 0, instead of v_z >= 0, and the
     swing foot lands at exactly (0, -v_td)) or "path" (those and the swing foot on the
     SwingPath at every grid point: then only the waist and torso differ from the Fourier NLP).
-    Two IPOPT instances share the NLP's (compiled) functions: "monotone" (mu_init 1e-4, small bound push: suits the warm start, the default)
-    and "adaptive" (IPOPT's adaptive barrier from mu_init 0.1: the second start).
+    Two IPOPT instances share the NLP's (compiled) functions: "monotone" (mu_init 1e-4, small
+    bound push: suits the warm start, the default) and "adaptive" (IPOPT's adaptive barrier
+    from mu_init 0.1: the second start).
     """
 
     STRATEGIES = {
-        "monotone": {"mu_strategy": "monotone", "mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6},
+        "monotone": {"mu_strategy": "monotone", "mu_init": 1e-4, "bound_push": 1e-6,
+                     "bound_frac": 1e-6},
         "adaptive": {"mu_strategy": "adaptive"},
     }
 
-    def __init__(self, model: BipedModel, intervals: int, use_impulse: bool, options: PlannerOptions,
-                 hessian: str = "exact", ipopt_options: dict | None = None,
+    def __init__(self, model: BipedModel, intervals: int, use_impulse: bool,
+                 options: PlannerOptions, hessian: str = "exact", ipopt_options: dict | None = None,
                  swing: str = "free", progress=None):
         t0 = time.perf_counter()
         if intervals < 2:
             raise ValueError(f"intervals: must be >= 2, got {intervals}")
-        self.model, self.N, self.use_impulse, self.options = model, int(intervals), bool(use_impulse), options
+        self.model, self.N = model, int(intervals)
+        self.use_impulse, self.options = bool(use_impulse), options
         self.n_points = 2 * self.N + 1
         self.hessian = hessian
         self.ipopt_options = dict(ipopt_options or {})
@@ -280,11 +289,13 @@ class CollocationTranscription:
             cons += [("touchdown_velocity", v_foot_end - ca.vertcat(0, -vtd), 0.0, 0.0),
                      ("trailing_foot_at_rest", v_trailing, 0.0, 0.0)]
         if self.swing == "path":
-            (px, pz), _, _ = swing_foot_state(ca.DM(np.linspace(0.0, 1.0, M)[interior]), S, tf, bump, vtd * tf)
+            (px, pz), _, _ = swing_foot_state(ca.DM(np.linspace(0.0, 1.0, M)[interior]), S, tf,
+                                              bump, vtd * tf)
             cons.append(("swing_path", ca.vec(foot[:, interior] - ca.horzcat(px, pz).T), 0.0, 0.0))
         if not self.use_impulse:
             hv = _hip_velocity_function(model)
-            cons.append(("hip_velocity_continuous", hv(q[:, 0], qd[:, 0]) - hv(q[:, M - 1], qd[:, M - 1]), 0.0, 0.0))
+            cons.append(("hip_velocity_continuous",
+                         hv(q[:, 0], qd[:, 0]) - hv(q[:, M - 1], qd[:, M - 1]), 0.0, 0.0))
         g, self.lbg, self.ubg, self.constraint_blocks = stack_constraints(cons)
 
         # simple bounds: joint speeds, torques, knees forward
@@ -330,7 +341,8 @@ class CollocationTranscription:
                                          progress=progress)
             if compiled is not None:
                 cache, self.compiled = compiled, True
-        self.solvers = {name: (first if not self.compiled and name == "monotone" else make(name, cache))
+        self.solvers = {name: (first if not self.compiled and name == "monotone"
+                               else make(name, cache))
                         for name in self.STRATEGIES}
 
     # ------------------------------------------------------------------ numbers
@@ -368,7 +380,8 @@ class CollocationTranscription:
         return worst, name
 
     def solve(self, x0, p, strategy: str = "monotone") -> CollocationOutcome:
-        args = {"x0": x0, "p": p, "lbg": self.lbg, "ubg": self.ubg, "lbx": self.lbx, "ubx": self.ubx}
+        args = {"x0": x0, "p": p, "lbg": self.lbg, "ubg": self.ubg, "lbx": self.lbx,
+                "ubx": self.ubx}
         solver = self.solvers[strategy]
         t0 = time.perf_counter()
         sol = solver(**args)
@@ -412,8 +425,8 @@ def transcription_for(model: BipedModel, intervals: int, use_impulse: bool, opti
         tr = _CACHE.get(key)
         if tr is not None and tr.model is model:
             return tr, 0.0
-        tr = CollocationTranscription(model, intervals, use_impulse, options, hessian, ipopt_options,
-                                      swing, progress)
+        tr = CollocationTranscription(model, intervals, use_impulse, options, hessian,
+                                      ipopt_options, swing, progress)
         _CACHE[key] = tr
         return tr, tr.build_time_s
 
@@ -460,7 +473,7 @@ class CollocationPlan(Plan):
         q, qd, qdd_kin, u = self.interpolate(times)
         fn = _mapped_state_function(self.model or default_model(), q.shape[0])
         out = fn(q.T, qd.T, u.T, qdd_kin.T)
-        d = {name: np.asarray(v, float).T for name, v in zip(fn.name_out(), out)}
+        d = {name: np.asarray(v, float).T for name, v in zip(fn.name_out(), out, strict=True)}
         d["q"], d["qd"], d["u"], d["qdd_kinematic"] = q, qd, u, qdd_kin
         return d
 
@@ -482,10 +495,11 @@ class CollocationPlan(Plan):
     def to_dict(self, rate_hz: float = 1000.0) -> dict:
         d = super().to_dict(rate_hz)
         d["method"] = "collocation"
-        d["torso"] = {"scheme": self.torso_scheme, "doc": COLLOCATION_SCHEME_DOC, "nodes": self.torso_nodes,
-                      "coeffs": []}
-        d["collocation"] = {"scheme": COLLOCATION_SCHEME, "intervals": self.intervals, "swing": self.swing_mode,
-                            "grid_t": self.grid_t.tolist(), "grid_q": np.asarray(self.grid_q).tolist(),
+        d["torso"] = {"scheme": self.torso_scheme, "doc": COLLOCATION_SCHEME_DOC,
+                      "nodes": self.torso_nodes, "coeffs": []}
+        d["collocation"] = {"scheme": COLLOCATION_SCHEME, "intervals": self.intervals,
+                            "swing": self.swing_mode, "grid_t": self.grid_t.tolist(),
+                            "grid_q": np.asarray(self.grid_q).tolist(),
                             "grid_qd": np.asarray(self.grid_qd).tolist(),
                             "grid_u": np.asarray(self.grid_u).tolist(),
                             "fourier_cost": self.fourier_cost}
@@ -499,7 +513,8 @@ class CollocationPlan(Plan):
         base = Plan.from_dict(d, model)
         c = d.get("collocation", {})
         fields = {k: getattr(base, k) for k in Plan.__dataclass_fields__}
-        return cls(**fields, grid_t=np.array(c.get("grid_t", [])), grid_q=np.array(c.get("grid_q", [])),
+        return cls(**fields, grid_t=np.array(c.get("grid_t", [])),
+                   grid_q=np.array(c.get("grid_q", [])),
                    grid_qd=np.array(c.get("grid_qd", [])), grid_u=np.array(c.get("grid_u", [])),
                    intervals=int(c.get("intervals", 0)), swing_mode=c.get("swing", "free"),
                    fourier_cost=float(c.get("fourier_cost") or math.nan))
@@ -514,10 +529,11 @@ def plan_collocation(spec: GaitSpec, fourier_plan: Plan, model: BipedModel | Non
 
     The warm start samples ``fourier_plan.evaluate`` at the knots and midpoints (q, qd and
     u = tau[:, 1:5]) and takes its impulse torques. ``swing``: see
-    :class:`CollocationTranscription` ("free": the cross-check). IPOPT runs first with the "monotone"
-    barrier; if that fails or does not reach the Fourier cost (within 1e-3, relative: a local
-    minimum above the Fourier one), it runs again from the same warm start with the "adaptive"
-    barrier and the better converged result is kept (the problem has several local minima).
+    :class:`CollocationTranscription` ("free": the cross-check). IPOPT runs first with the
+    "monotone" barrier; if that fails or does not reach the Fourier cost (within 1e-3,
+    relative: a local minimum above the Fourier one), it runs again from the same warm start
+    with the "adaptive" barrier and the better converged result is kept (the problem has
+    several local minima).
 
     ``solve_time_s`` is IPOPT's solving only (summed over the starts), ``build_time_s`` the NLP
     build (0 when the cached one was reused), ``iterations`` summed over the starts. Success
@@ -531,9 +547,12 @@ def plan_collocation(spec: GaitSpec, fourier_plan: Plan, model: BipedModel | Non
                                        ipopt_options, swing, progress)
     t = tr.grid_times(spec.period_s)
     J_f = float(getattr(fourier_plan, "cost", math.nan))
-    fail = lambda msg: CollocationPlan(spec=spec, success=False, message=msg, build_time_s=build_time,
-                                       torso_scheme=COLLOCATION_SCHEME, intervals=tr.N, model=model, swing_mode=swing,
-                                       fourier_cost=J_f, warm_start=fourier_plan)
+
+    def fail(msg):
+        return CollocationPlan(spec=spec, success=False, message=msg, build_time_s=build_time,
+                               torso_scheme=COLLOCATION_SCHEME, intervals=tr.N, model=model,
+                               swing_mode=swing, fourier_cost=J_f, warm_start=fourier_plan)
+
     try:
         ws = fourier_plan.evaluate(t)
     except (ValueError, AttributeError) as exc:
@@ -544,8 +563,12 @@ def plan_collocation(spec: GaitSpec, fourier_plan: Plan, model: BipedModel | Non
     j0 = float(ev0["J_L"].item() + ev0["J_H"].item())
     p[P_FSCALE] = 1.0 / max(j0, 1e-6) if math.isfinite(j0) else 1.0
 
-    converged = lambda o: o.solver_success and o.constraint_violation < options.constraint_tol
-    cost_of = lambda o: o.f / p[P_FSCALE]
+    def converged(o):
+        return o.solver_success and o.constraint_violation < options.constraint_tol
+
+    def cost_of(o):
+        return o.f / p[P_FSCALE]
+
     results, solve_time, iterations = [], 0.0, 0
     for strategy in tr.STRATEGIES:
         try:
@@ -568,11 +591,14 @@ def plan_collocation(spec: GaitSpec, fourier_plan: Plan, model: BipedModel | Non
     ok = converged(out)
     starts = " then ".join(s_ for s_, _, _ in results)
     if ok:
-        message = (f"{swing} swing foot: converged in {iterations} iterations ({out.solver_status}; barrier {starts}, kept "
-                   f"{strategy}); J = {J_L + J_H:.6g} vs Fourier {J_f:.6g} ({(J_L + J_H - J_f) / J_f:+.2%})")
+        message = (f"{swing} swing foot: converged in {iterations} iterations "
+                   f"({out.solver_status}; barrier {starts}, kept "
+                   f"{strategy}); J = {J_L + J_H:.6g} vs Fourier {J_f:.6g} "
+                   f"({(J_L + J_H - J_f) / J_f:+.2%})")
     else:
-        message = (f"collocation failed after {iterations} iterations (barrier {starts}): {out.solver_status}, "
-                   f"constraint violation {out.constraint_violation:.3g} (worst: {out.worst_constraint})")
+        message = (f"collocation failed after {iterations} iterations (barrier {starts}): "
+                   f"{out.solver_status}, constraint violation {out.constraint_violation:.3g} "
+                   f"(worst: {out.worst_constraint})")
     force = ev["force"]
     plan = CollocationPlan(
         spec=spec, success=ok, message=message, alpha=np.zeros(0), beta=np.zeros(0),

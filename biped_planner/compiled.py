@@ -23,7 +23,8 @@ DEFAULT_FLAGS = ("-O1", "-fPIC", "-shared")
 
 
 def cache_dir() -> Path:
-    root = os.environ.get("BIPED_CACHE_DIR") or os.path.join(Path.home(), ".cache", "biped_locomotion")
+    root = (os.environ.get("BIPED_CACHE_DIR")
+            or os.path.join(Path.home(), ".cache", "biped_locomotion"))
     return Path(root) / f"casadi-{ca.__version__}"
 
 
@@ -56,7 +57,8 @@ def compile_functions(functions: dict[str, ca.Function], flags=DEFAULT_FLAGS,
             out[name] = target
         if jobs:
             if progress:
-                progress(f"compiling {len(jobs)} CasADi function(s) to C (once; cached in {cache_dir()})")
+                progress(f"compiling {len(jobs)} CasADi function(s) to C "
+                         f"(once; cached in {cache_dir()})")
             cache_dir().mkdir(parents=True, exist_ok=True)
 
             def build(job):

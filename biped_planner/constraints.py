@@ -1,4 +1,5 @@
-"""Stacking named constraint blocks into one NLP constraint vector (shared by the transcriptions)."""
+"""Stacking named constraint blocks into one NLP constraint vector (shared by the
+transcriptions)."""
 from __future__ import annotations
 
 import casadi as ca
@@ -6,7 +7,8 @@ import numpy as np
 
 
 def stack_constraints(cons):
-    """``cons``: [(name, expr, lb, ub)] -> (g, lbg, ubg, blocks) with blocks [(name, start, stop)]."""
+    """``cons``: [(name, expr, lb, ub)] -> (g, lbg, ubg, blocks) with blocks
+    [(name, start, stop)]."""
     g_parts, lbg, ubg, blocks = [], [], [], []
     offset = 0
     for name, expr, lo, hi in cons:

@@ -58,7 +58,8 @@ def _next(weights, w):
     return weights[i + 1] if i + 1 < len(weights) else None
 
 
-def make_figures(out_dir, planner: Planner | None = None, weights=DEFAULT_WEIGHTS, progress=None) -> dict:
+def make_figures(out_dir, planner: Planner | None = None, weights=DEFAULT_WEIGHTS,
+                 progress=None) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     planner = planner or Planner()
@@ -70,8 +71,9 @@ def make_figures(out_dir, planner: Planner | None = None, weights=DEFAULT_WEIGHT
     }
     plans = w_study(planner, weights, progress=progress)
     files["fig6"] = plot_waist_family([p for p in plans if p.success], out / "fig6_waist_vs_W.png")
-    rows = [{"W": p.spec.impulse_weight, "success": p.success, "J": p.cost, "J_L": p.cost_continuous,
-             "J_H": p.cost_impulse, "com_height_range_m": p.com_height_range_m,
+    rows = [{"W": p.spec.impulse_weight, "success": p.success, "J": p.cost,
+             "J_L": p.cost_continuous, "J_H": p.cost_impulse,
+             "com_height_range_m": p.com_height_range_m,
              "impulse_norm_nms": math.sqrt(sum(float(x) ** 2 for x in p.impulse_torques)),
              "iterations": p.iterations, "solve_time_s": p.solve_time_s} for p in plans]
     rows_extra = [("no impulse (Fig. 4)", no_impulse), ("W = 10 (Fig. 5)", with_impulse)]
@@ -82,8 +84,9 @@ def make_figures(out_dir, planner: Planner | None = None, weights=DEFAULT_WEIGHT
     lines = ["| W | converged | J | J_L | J_H | CoM height range (cm) | impulse norm (N m s) |",
              "|---:|:---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        lines.append(f"| {r['W']:g} | {'yes' if r['success'] else 'no'} | {r['J']:.4f} | {r['J_L']:.4f} | "
-                     f"{r['J_H']:.4f} | {r['com_height_range_m'] * 100:.2f} | {r['impulse_norm_nms']:.4f} |")
+        lines.append(f"| {r['W']:g} | {'yes' if r['success'] else 'no'} | {r['J']:.4f} | "
+                     f"{r['J_L']:.4f} | {r['J_H']:.4f} | {r['com_height_range_m'] * 100:.2f} | "
+                     f"{r['impulse_norm_nms']:.4f} |")
     lines += ["", "| case | J | J_L | J_H | CoM height range (cm) |", "|---|---:|---:|---:|---:|"]
     for name, p in rows_extra:
         lines.append(f"| {name} | {p.cost:.4f} | {p.cost_continuous:.4f} | {p.cost_impulse:.4f} | "

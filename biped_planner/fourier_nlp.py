@@ -58,7 +58,10 @@ def node_dynamics_function(model: BipedModel) -> ca.Function:
 def _full_state(phi_l, phid_l, phidd_l, th):
     """Relative joint angles, rates, accelerations from leg pitches and torso (SX)."""
     R = ca.DM(REL_FROM_ABS)
-    full = lambda legs, t: ca.vertcat(legs[0], legs[1], t, legs[2], legs[3])
+
+    def full(legs, t):
+        return ca.vertcat(legs[0], legs[1], t, legs[2], legs[3])
+
     return (ca.mtimes(R, full(phi_l, th[0])), ca.mtimes(R, full(phid_l, th[1])),
             ca.mtimes(R, full(phidd_l, th[2])))
 
@@ -70,7 +73,8 @@ def ankle_partials_function(model: BipedModel) -> ca.Function:
     th = ca.SX.sym("torso", 3)
     q, qd, qdd = _full_state(phi_l, phid_l, phidd_l, th)
     tau1 = model.inverse_dynamics(q, qd, qdd)[0]
-    return ca.Function("ankle_partials", [phi_l, phid_l, phidd_l, th], [tau1, ca.jacobian(tau1, th).T])
+    return ca.Function("ankle_partials", [phi_l, phid_l, phidd_l, th],
+                       [tau1, ca.jacobian(tau1, th).T])
 
 
 def switch_residual_function(model: BipedModel) -> ca.Function:
@@ -104,7 +108,8 @@ class FourierTranscription:
                  options: PlannerOptions, solver: str = "sqpmethod", progress=None):
         t0 = time.perf_counter()
         self.model, self.options = model, options
-        self.modes, self.use_impulse, self.torso, self.solver_name = modes, use_impulse, torso, solver
+        self.modes, self.use_impulse = modes, use_impulse
+        self.torso, self.solver_name = torso, solver
         self.K = options.nodes
         self.n_cheb = self.K + 3
         unit_basis = WaistBasis(modes, 1.0)
@@ -143,7 +148,10 @@ class FourierTranscription:
         hip_zdd = ca.mtimes(B2, beta) / tf ** 2
         # swing foot (SwingPath's formulas, with symbolic stride, period and shape)
         (fx, fz), (fxd, fzd), (fxdd, fzdd) = swing_foot_state(s, S, tf, p[P_BUMP], p[P_TDK])
-        row = lambda u, v: ca.horzcat(u, v).T               # (2 x K+1)
+
+        def row(u, v):
+            return ca.horzcat(u, v).T               # (2 x K+1)
+
         ik = leg_ik_function(model.lengths).map(K + 1)
         phi, phid, phidd, reach = ik(row(hip_x, hip_z), row(hip_xd, hip_zd), row(hip_xdd, hip_zdd),
                                      row(fx, fz), row(fxd, fzd), row(fxdd, fzdd))
@@ -217,8 +225,10 @@ class FourierTranscription:
             # constraints (name, expr, lb, ub), at every node unless stated
             cons = [
                 # leg spans as squared distances (quadratic in x)
-                ("reach_stance", span2[0, :].T, (opt.reach_min * leg) ** 2, (opt.reach_max * leg) ** 2),
-                ("reach_swing", span2[1, :].T, (opt.reach_min * leg) ** 2, (opt.reach_max * leg) ** 2),
+                ("reach_stance", span2[0, :].T, (opt.reach_min * leg) ** 2,
+                 (opt.reach_max * leg) ** 2),
+                ("reach_swing", span2[1, :].T, (opt.reach_min * leg) ** 2,
+                 (opt.reach_max * leg) ** 2),
                 ("hip_height", hip_z, opt.hip_height_min_m, opt.hip_height_max_m),
                 ("torque", ca.vec(tau[1:5, :]), -eff, eff),
                 ("joint_speed", ca.vec(qd), -vel, vel),
@@ -243,7 +253,8 @@ class FourierTranscription:
         # ``opt.hessian_newton_steps`` differentiable Newton steps from the linear solution
         # (0: the linearised torso's curvature; a model of the curvature only -- the gradients
         # the SQP converges on are exact).
-        second = downstream(newton_plain(c_lin, opt.hessian_newton_steps)) if self.torso == "exact" else main
+        second = (downstream(newton_plain(c_lin, opt.hessian_newton_steps))
+                  if self.torso == "exact" else main)
         self.f_exact = p[P_FSCALE] * (second["J_L"] + second["J_H"])
         self.g_exact = ca.vertcat(*[e for _, e, _, _ in second["cons"]])
         fscale = p[P_FSCALE]
@@ -280,9 +291,12 @@ class FourierTranscription:
         # eigen-clipped in the QP: fast near the optimum, seen to diverge from far away.
         H_ex = ca.hessian(lam_f * self.f_exact + ca.dot(lam_g, self.g_exact), x)[0]
         nlp = {"x": x, "p": p, "f": self.f_expr, "g": self.g_expr}
-        hess_fn = lambda H, triu=False: ca.Function(
-            "nlp_hess_l", [x, p, lam_f, lam_g], [ca.triu(H) if triu else H],
-            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x" if triu else "hess_gamma_x_x"])
+
+        def hess_fn(H, triu=False):
+            return ca.Function(
+                "nlp_hess_l", [x, p, lam_f, lam_g], [ca.triu(H) if triu else H],
+                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x" if triu else "hess_gamma_x_x"])
+
         if self.solver_name == "sqpmethod":
             oracles = ("nlp_fg", "nlp_jac_fg", "nlp_grad")
 
@@ -311,15 +325,20 @@ class FourierTranscription:
         self.compiled = False
         if opt.codegen:
             compiled = compile_functions(shared, progress=progress)
-            compiled_h = {k: compile_functions({"nlp_hess_l": h}, progress=progress) for k, h in hessians.items()}
+            compiled_h = {k: compile_functions({"nlp_hess_l": h}, progress=progress)
+                          for k, h in hessians.items()}
             if compiled is not None:
                 shared, hessians = compiled, {k: v["nlp_hess_l"] for k, v in compiled_h.items()}
                 self.compiled = True
-        cache = lambda kind: dict(shared, nlp_hess_l=hessians[kind])
+
+        def cache(kind):
+            return dict(shared, nlp_hess_l=hessians[kind])
+
         mode = opt.hessian if self.solver_name == "sqpmethod" else "gauss-newton"
         if mode == "hybrid":
             # Gauss-Newton iterations first (robust from far), then the modelled Hessian
-            self.stages = [(make(cache("gauss-newton"), False, opt.gauss_newton_iterations), "gauss-newton"),
+            self.stages = [(make(cache("gauss-newton"), False, opt.gauss_newton_iterations),
+                            "gauss-newton"),
                            (make(cache("exact"), True, opt.max_iter), "exact")]
             self.fallback = make(cache("gauss-newton"), False, opt.max_iter)
         else:
@@ -364,7 +383,7 @@ class FourierTranscription:
         Gauss-Newton solver continues from the first stage's point."""
         total_time, total_iter = 0.0, 0
         out, start = None, (x0, lam_x0, lam_g0)
-        for i, (solver, kind) in enumerate(self.stages):
+        for i, (solver, _kind) in enumerate(self.stages):
             out = self._run(solver, p, *start)
             total_time += out.solve_time_s
             total_iter += max(out.iterations, 0)
@@ -391,8 +410,8 @@ class FourierTranscription:
         try:
             sol = solver(**args)
         except RuntimeError as exc:                 # a solver that throws is a failed attempt
-            return SolveOutcome(np.asarray(x0, float), np.zeros(self.nx), np.zeros(len(self.lbg)), 0,
-                                f"exception: {str(exc).splitlines()[-1][:200]}",
+            return SolveOutcome(np.asarray(x0, float), np.zeros(self.nx), np.zeros(len(self.lbg)),
+                                0, f"exception: {str(exc).splitlines()[-1][:200]}",
                                 time.perf_counter() - t0, math.inf, math.inf)
         elapsed = time.perf_counter() - t0
         try:
@@ -413,7 +432,8 @@ class FourierTranscription:
                             iterations=int(stats.get("iter_count", -1)),
                             solver_status=str(stats.get("return_status", "unknown")),
                             solve_time_s=elapsed, stationarity=stationarity,
-                            constraint_violation=self.violation(g) if np.all(np.isfinite(g)) else math.inf)
+                            constraint_violation=(self.violation(g) if np.all(np.isfinite(g))
+                                                  else math.inf))
 
 
 def is_converged(out: SolveOutcome, options: PlannerOptions) -> bool:
@@ -425,7 +445,8 @@ def is_converged(out: SolveOutcome, options: PlannerOptions) -> bool:
 def _qpsol_options(name: str) -> dict:
     if name == "qpoases":
         return {"printLevel": "none", "error_on_fail": False}
-    return {"error_on_fail": False, "verbose": False} if name != "daqp" else {"error_on_fail": False}
+    return ({"error_on_fail": False, "verbose": False} if name != "daqp"
+            else {"error_on_fail": False})
 
 
 def _quiet(make):

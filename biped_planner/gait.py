@@ -49,7 +49,8 @@ class PlannerOptions:
     hip_height_max_m: float = 0.396
     torso_pitch_max_rad: float = 0.6
     max_iter: int = 100
-    tol: float = 1e-4                     # KKT tolerance (stationarity; objective scaled to 1 at the start)
+    tol: float = 1e-4                     # KKT tolerance (stationarity; objective scaled to 1
+                                          # at the start)
     constraint_tol: float = 1e-6          # a plan is converged only below this violation
     qpsol: str = "qpoases"
     hessian: str = "hybrid"               # "gauss-newton", "exact" (modelled, eigen-clipped) or

@@ -27,8 +27,9 @@ from .model.urdf import shipped_urdf_path
 from .trajectory import SwingPath, WaistBasis, swing_foot_state
 
 TORSO_SCHEME = "chebyshev-rectangular"
-TORSO_SCHEME_DOC = ("absolute torso pitch theta(t) = sum_j c_j T_j(2 t / t_f - 1), degree K+2; the "
-                    "ankle equation collocated at the K+1 Chebyshev-Lobatto nodes, with Eq. 28 and Eq. 14")
+TORSO_SCHEME_DOC = ("absolute torso pitch theta(t) = sum_j c_j T_j(2 t / t_f - 1), degree K+2; "
+                    "the ankle equation collocated at the K+1 Chebyshev-Lobatto nodes, with Eq. 28 "
+                    "and Eq. 14")
 
 
 class PlanEvaluator:
@@ -45,7 +46,8 @@ class PlanEvaluator:
         S, tf, a = swing[slot("stride_m")], swing[slot("period_s")], swing[slot("bump_m")]
         k = swing[slot("touchdown_speed_mps")] * tf
         terms = WaistBasis(modes, 1.0).terms(s, 0, lib=ca)
-        hip = ca.vertcat(S * s + ca.dot(alpha, ca.vertcat(*terms)), ca.dot(beta, ca.vertcat(*terms)))
+        hip = ca.vertcat(S * s + ca.dot(alpha, ca.vertcat(*terms)),
+                         ca.dot(beta, ca.vertcat(*terms)))
         (fx, fz), _, _ = swing_foot_state(s, S, 1.0, a, k)      # positions in s; derivatives by AD
         foot = ca.vertcat(fx, fz)
         legs, _ = leg_angles(hip, foot, model.lengths)
@@ -79,7 +81,7 @@ class PlanEvaluator:
         out = self._maps[n](times.reshape(1, -1), plan.alpha, plan.beta, plan.swing.params(),
                             plan.torso_coeffs)
         names = self.function.name_out()
-        return {name: np.asarray(v, float).T for name, v in zip(names, out)}
+        return {name: np.asarray(v, float).T for name, v in zip(names, out, strict=True)}
 
 
 class Multipliers(NamedTuple):
@@ -169,7 +171,8 @@ class Plan:
         """The plan as the JSON of ``biped plan --json`` (its trajectory sampled at ``rate_hz``)."""
         d = {
             "success": self.success, "message": self.message,
-            "cost": self.cost, "cost_continuous": self.cost_continuous, "cost_impulse": self.cost_impulse,
+            "cost": self.cost, "cost_continuous": self.cost_continuous,
+            "cost_impulse": self.cost_impulse,
             "solve_time_s": self.solve_time_s, "build_time_s": self.build_time_s,
             "iterations": self.iterations, "constraint_violation": self.constraint_violation,
             "stationarity": self.stationarity, "solver_status": self.solver_status,
@@ -178,9 +181,10 @@ class Plan:
             "coefficients": {"alpha": _list(self.alpha), "beta": _list(self.beta)},
             "swing": {"names": list(SwingPath.PARAM_NAMES),
                       "values": self.swing.params() if self.swing else []},
-            "torso": {"scheme": self.torso_scheme, "doc": TORSO_SCHEME_DOC, "nodes": self.torso_nodes,
-                      "coeffs": _list(self.torso_coeffs)},
-            "impulse_torques": _list(self.impulse_torques), "impulse_joint_names": list(ACTUATED_JOINTS),
+            "torso": {"scheme": self.torso_scheme, "doc": TORSO_SCHEME_DOC,
+                      "nodes": self.torso_nodes, "coeffs": _list(self.torso_coeffs)},
+            "impulse_torques": _list(self.impulse_torques),
+            "impulse_joint_names": list(ACTUATED_JOINTS),
             "ground_impulse": _list(self.ground_impulse),
             "trailing_foot_velocity": _list(self.trailing_foot_velocity),
             "max_abs_ankle_torque": self.max_abs_ankle_torque,
@@ -203,8 +207,10 @@ class Plan:
         """The plan a :meth:`to_dict` dict describes (evaluates like the original)."""
         spec = GaitSpec(**d["request"])
         return cls(spec=spec, success=d["success"], message=d["message"],
-                   alpha=np.array(d["coefficients"]["alpha"]), beta=np.array(d["coefficients"]["beta"]),
-                   swing=SwingPath.from_params(d["swing"]["values"]) if d["swing"]["values"] else None,
+                   alpha=np.array(d["coefficients"]["alpha"]),
+                   beta=np.array(d["coefficients"]["beta"]),
+                   swing=(SwingPath.from_params(d["swing"]["values"]) if d["swing"]["values"]
+                          else None),
                    torso_coeffs=np.array(d["torso"]["coeffs"]), torso_nodes=d["torso"]["nodes"],
                    torso_scheme=d["torso"]["scheme"],
                    cost=_num(d["cost"]), cost_continuous=_num(d["cost_continuous"]),
@@ -212,7 +218,8 @@ class Plan:
                    build_time_s=d["build_time_s"], iterations=d["iterations"],
                    constraint_violation=_num(d["constraint_violation"]),
                    stationarity=_num(d.get("stationarity")),
-                   impulse_torques=np.array(d["impulse_torques"]), ground_impulse=np.array(d["ground_impulse"]),
+                   impulse_torques=np.array(d["impulse_torques"]),
+                   ground_impulse=np.array(d["ground_impulse"]),
                    trailing_foot_velocity=np.array(d.get("trailing_foot_velocity", [])),
                    max_abs_ankle_torque=_num(d["max_abs_ankle_torque"]),
                    min_normal_force_n=_num(d["min_normal_force_n"]),

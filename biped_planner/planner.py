@@ -65,7 +65,8 @@ class Planner:
             fourier = self.plan(spec.replace(method="fourier-sqp"), warm_start, use_last)
             return plan_collocation(spec, fourier, self.model, self.options)
         try:
-            swing = SwingPath.make(spec.stride_m, spec.period_s, spec.swing_height_m, spec.touchdown_speed_mps)
+            swing = SwingPath.make(spec.stride_m, spec.period_s, spec.swing_height_m,
+                                   spec.touchdown_speed_mps)
         except ValueError as exc:
             raise GaitSpecError(str(exc)) from None
         tr, build_time = self.transcription(spec)
@@ -87,7 +88,8 @@ class Planner:
             iterations += max(outcome.iterations, 0)
             if self._converged(outcome):
                 break
-        plan = self._make_plan(tr, spec, swing, p, outcome, total_time, build_time, iterations, attempts)
+        plan = self._make_plan(tr, spec, swing, p, outcome, total_time, build_time, iterations,
+                               attempts)
         if plan.success:
             self.last_plan = plan
         return plan
@@ -97,8 +99,11 @@ class Planner:
         """Candidate (x0, multipliers) in order: warm start if compatible, then the default
         guess, then perturbed guesses (multi-start)."""
         starts = []
-        geometry = lambda g: (g.stride_m, g.period_s, g.swing_height_m, g.touchdown_speed_mps,
-                              g.modes, g.use_impulse)
+
+        def geometry(g):
+            return (g.stride_m, g.period_s, g.swing_height_m, g.touchdown_speed_mps,
+                    g.modes, g.use_impulse)
+
         # Measured: a warm start from another stride or period often makes the first QP
         # infeasible (the legs were at full reach), and Gauss-Newton SQP converges linearly in
         # any case, so warm starts are used only for the same step geometry (e.g. another W).
@@ -116,7 +121,8 @@ class Planner:
     def _converged(self, out: SolveOutcome) -> bool:
         return is_converged(out, self.options)
 
-    def _make_plan(self, tr, spec, swing, p, out, solve_time, build_time, iterations, attempts) -> Plan:
+    def _make_plan(self, tr, spec, swing, p, out, solve_time, build_time, iterations,
+                   attempts) -> Plan:
         ev = tr.evaluate(out.x, p)
         J_L, J_H = float(ev["J_L"].item()), float(ev["J_H"].item())
         force = ev["force"]
@@ -124,12 +130,15 @@ class Planner:
         ankle = float(np.max(np.abs(ev["tau"][0])))
         if not ok:
             if out.constraint_violation > self.options.constraint_tol:
-                why = f"constraint violation {out.constraint_violation:.3g} > {self.options.constraint_tol:g}"
+                why = (f"constraint violation {out.constraint_violation:.3g} > "
+                       f"{self.options.constraint_tol:g}")
                 worst = _worst_constraint(tr, ev["g"])
                 why += f" (worst: {worst})"
             else:
-                why = f"not stationary: KKT residual {out.stationarity:.3g} > {10 * self.options.tol:g}"
-            message = f"no converged plan after {attempts} start(s): {why}; solver said {out.solver_status}"
+                why = (f"not stationary: KKT residual {out.stationarity:.3g} > "
+                       f"{10 * self.options.tol:g}")
+            message = (f"no converged plan after {attempts} start(s): {why}; "
+                       f"solver said {out.solver_status}")
         else:
             message = (f"converged in {iterations} iterations ({out.solver_status}); "
                        f"J = {J_L + J_H:.6g}, max |ankle torque| at nodes {ankle:.2g} N m")

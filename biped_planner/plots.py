@@ -62,8 +62,10 @@ def plot_plan(plan, path: str | Path) -> Path:
     plt = _pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
     s = plan.spec
-    draw_stick_figure(axes[0], plan, title=(f"S = {s.stride_m} m, t_f = {s.period_s} s, W = {s.impulse_weight}, "
-                                            f"impulse {'on' if s.use_impulse else 'off'}, torso {s.torso}"))
+    draw_stick_figure(axes[0], plan, title=(f"S = {s.stride_m} m, t_f = {s.period_s} s, "
+                                            f"W = {s.impulse_weight}, "
+                                            f"impulse {'on' if s.use_impulse else 'off'}, "
+                                            f"torso {s.torso}"))
     t = plan.sample_times(500.0)
     ev = plan.evaluate(t)
     for j, name in enumerate(CHAIN_JOINTS):
@@ -75,12 +77,14 @@ def plot_plan(plan, path: str | Path) -> Path:
     axes[2].set_xlabel("t (s)")
     axes[2].set_ylabel("joint torque (N m)")
     axes[2].legend(fontsize=7)
-    axes[2].set_title(f"J = {plan.cost:.4g} (J_L {plan.cost_continuous:.4g}, J_H {plan.cost_impulse:.4g}); "
+    axes[2].set_title(f"J = {plan.cost:.4g} (J_L {plan.cost_continuous:.4g}, "
+                      f"J_H {plan.cost_impulse:.4g}); "
                       f"impulses {np.round(plan.impulse_torques, 3).tolist()} N m s", fontsize=8)
     return _save(plt, fig, path)
 
 
-def plot_waist_family(plans, path: str | Path, label=lambda p: f"W = {p.spec.impulse_weight:g}") -> Path:
+def plot_waist_family(plans, path: str | Path,
+                      label=lambda p: f"W = {p.spec.impulse_weight:g}") -> Path:
     """Waist trajectories of several plans (the paper's Fig. 6), with their CoM heights."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))

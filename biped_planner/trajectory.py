@@ -103,7 +103,8 @@ class SwingPath:
                 lo = mid
             else:
                 hi = mid
-        return cls(float(stride_m), float(period_s), float(height_m), float(touchdown_speed_mps), 0.5 * (lo + hi))
+        return cls(float(stride_m), float(period_s), float(height_m), float(touchdown_speed_mps),
+                   0.5 * (lo + hi))
 
     @classmethod
     def from_params(cls, values) -> "SwingPath":
@@ -141,8 +142,10 @@ def _apex(a, k):
     z = 16 * a * s ** 2 * (1 - s) ** 2 + k * s ** 2 * (1 - s)
     i = int(np.argmax(z))
     # refine with the cubic's stationary point near the grid maximum
-    roots = np.roots([64 * a, -(96 * a + 3 * k), 32 * a + 2 * k, 0.0]) if a > 0 else np.array([2.0 / 3.0])
-    cands = [s[i]] + [r.real for r in np.atleast_1d(roots) if abs(r.imag) < 1e-12 and 0 < r.real < 1]
+    roots = (np.roots([64 * a, -(96 * a + 3 * k), 32 * a + 2 * k, 0.0]) if a > 0
+             else np.array([2.0 / 3.0]))
+    cands = [s[i]] + [r.real for r in np.atleast_1d(roots)
+                      if abs(r.imag) < 1e-12 and 0 < r.real < 1]
     return max(16 * a * c ** 2 * (1 - c) ** 2 + k * c ** 2 * (1 - c) for c in cands)
 
 

@@ -7,10 +7,10 @@
 The plant runs in lockstep with the controller (deterministic); the planner plans the default
 gait (GaitSpec's stride and period unless given) at start-up, and the plant starts from that
 plan. With record (default) recorder_node writes every topic to the bag folder ``bag``
-(default rosbag2_<date>-<time> in the working directory). Unlike `biped demo`, launch cannot hold the
-planner until the recorder listens: the latched plan is always in the bag, the planner's first
-(volatile) /biped/gait_response may not be. On this machine (no launch package), `biped demo`
-runs the same nodes in one process and the recorder in a second.
+(default rosbag2_<date>-<time> in the working directory). Unlike `biped demo`, launch cannot
+hold the planner until the recorder listens: the latched plan is always in the bag, the
+planner's first (volatile) /biped/gait_response may not be. On this machine (no launch
+package), `biped demo` runs the same nodes in one process and the recorder in a second.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
@@ -38,13 +38,16 @@ def generate_launch_description():
     factors = PythonExpression(["[float(", arg("mass_scale"), ")] * 5"])
     return LaunchDescription(args + [
         Node(package="biped_locomotion", executable="planner_node", name="planner", output="screen",
-             parameters=[{"use_sim_time": True, "stride_m": arg("stride_m"), "period_s": arg("period_s")}]),
-        Node(package="biped_locomotion", executable="controller_node", name="controller", output="screen",
-             parameters=[{"mode": arg("mode")}]),
+             parameters=[{"use_sim_time": True, "stride_m": arg("stride_m"),
+                          "period_s": arg("period_s")}]),
+        Node(package="biped_locomotion", executable="controller_node", name="controller",
+             output="screen", parameters=[{"mode": arg("mode")}]),
         Node(package="biped_locomotion", executable="plant_node", name="plant", output="screen",
              parameters=[{"mass_factors": factors, "inertia_factors": factors,
                           "push_impulse_ns": arg("push_ns"), "push_time_s": arg("push_time_s")}]),
-        Node(package="biped_locomotion", executable="recorder_node", name="recorder", output="screen",
-             parameters=[{"output": ParameterValue(arg("bag"), value_type=str)}],  # "" stays a string
+        Node(package="biped_locomotion", executable="recorder_node", name="recorder",
+             output="screen",
+             # "" stays a string
+             parameters=[{"output": ParameterValue(arg("bag"), value_type=str)}],
              condition=IfCondition(arg("record"))),
     ])

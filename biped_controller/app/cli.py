@@ -43,7 +43,7 @@ def _cmd_model(args) -> int:
         "total_mass_kg": model.total_mass,
         "leg_length_m": params.leg_length_m,
         "links": [{"length_m": float(L), "mass_kg": float(mk), "inertia_kgm2": float(i)}
-                  for L, mk, i in zip(model.lengths, model.masses, model.inertias)],
+                  for L, mk, i in zip(model.lengths, model.masses, model.inertias, strict=True)],
         "gravity_mps2": model.gravity,
         "effort_limit_nm": model.effort_limit,
         "velocity_limit_radps": model.velocity_limit,
@@ -60,8 +60,9 @@ def _spec_from_args(args):
     from biped_planner.gait import GaitSpec
 
     return GaitSpec(stride_m=args.stride, period_s=args.period, impulse_weight=args.impulse_weight,
-                    use_impulse=not args.no_impulse, modes=args.modes, swing_height_m=args.swing_height,
-                    touchdown_speed_mps=args.touchdown_speed, method=args.method, torso=args.torso)
+                    use_impulse=not args.no_impulse, modes=args.modes,
+                    swing_height_m=args.swing_height, touchdown_speed_mps=args.touchdown_speed,
+                    method=args.method, torso=args.torso)
 
 
 def _planner_from_args(args):
@@ -89,7 +90,8 @@ def _cmd_plan(args) -> int:
         f"  impulses {[round(float(x), 4) for x in plan.impulse_torques]} N m s, "
         f"ground impulse {[round(float(x), 4) for x in plan.ground_impulse]} N s, "
         f"min normal force {plan.min_normal_force_n:.1f} N, CoM height range "
-        f"{plan.com_height_range_m * 100:.2f} cm, max |ankle torque| {plan.max_abs_ankle_torque:.2g} N m\n")
+        f"{plan.com_height_range_m * 100:.2f} cm, "
+        f"max |ankle torque| {plan.max_abs_ankle_torque:.2g} N m\n")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(plan.to_json())
@@ -147,7 +149,9 @@ def _weights(text: str) -> tuple:
 
 
 def _cmd_bench(args) -> int:
-    say = lambda line: sys.stdout.write(line + "\n")  # noqa: E731 - the benches' printer
+    def say(line):  # the benches' printer
+        return sys.stdout.write(line + "\n")
+
     if args.what == "planner":
         from biped_controller.app.bench.planner import bench_planner
 
@@ -189,8 +193,8 @@ def _cmd_demo(args) -> int:
                      bag_dir=None if args.no_bag else (args.bag or ""))
     cfg.validated(load_params().leg_length_m)        # bad input: exit 2 before anything starts
     demo_environment()
-    sys.stdout.write(f"biped demo: {cfg.steps} steps, S = {cfg.stride_m} m, t_f = {cfg.period_s} s, "
-                     f"link mass factors {[round(f, 3) for f in factors]}"
+    sys.stdout.write(f"biped demo: {cfg.steps} steps, S = {cfg.stride_m} m, "
+                     f"t_f = {cfg.period_s} s, link mass factors {[round(f, 3) for f in factors]}"
                      + (f", push {cfg.push_ns} N s" if cfg.push_ns else "") + "\n")
     result = run_demo(cfg, progress=lambda line: sys.stdout.write(line + "\n"))
     for line in summary_lines(result):
@@ -201,7 +205,8 @@ def _cmd_demo(args) -> int:
         write_json(result, args.json)
         sys.stdout.write(f"wrote {args.json}\n")
     if result.get("interrupted"):
-        return 130                                 # Ctrl-C: what was walked is reported, the bag finished
+        # Ctrl-C: what was walked is reported, the bag finished
+        return 130
     return 0 if not result["fell"] and result["steps_walked"] >= args.steps else 1
 
 
@@ -261,7 +266,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="plan one optimal step (the paper's method)")
     _add_gait_arguments(p)
     p.add_argument("--json", metavar="FILE", help="write the plan as JSON")
-    p.add_argument("--plot", metavar="FILE", help="write a PNG: stick figure, joint angles, torques")
+    p.add_argument("--plot", metavar="FILE",
+                   help="write a PNG: stick figure, joint angles, torques")
     p.set_defaults(func=_cmd_plan)
 
     p = sub.add_parser("figures", help="reproduce the paper's Figs. 4-6 and the W table")
@@ -317,7 +323,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bag", help="bag tools: recover a killed recorder's bag")
     p.add_argument("what", choices=["recover"])
-    p.add_argument("args", nargs=argparse.REMAINDER, help="BAG [--out DIR] [--compression zstd|lz4|none]")
+    p.add_argument("args", nargs=argparse.REMAINDER,
+                   help="BAG [--out DIR] [--compression zstd|lz4|none]")
     p.set_defaults(func=_cmd_bag)
 
     p = sub.add_parser("replay", help="play a rosbag2 MCAP bag into the graph (as ros2 bag play)")
@@ -325,7 +332,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="BAG [--rate X] [--loop] [--start-offset S] [--topics T ...] [--clock]")
     p.set_defaults(func=_cmd_replay)
 
-    p = sub.add_parser("node", help="run a ROS 2 node (also: ros2 run biped_locomotion <name>_node)")
+    p = sub.add_parser("node",
+                       help="run a ROS 2 node (also: ros2 run biped_locomotion <name>_node)")
     p.add_argument("name", choices=sorted(NODES))
     p.add_argument("ros_args", nargs=argparse.REMAINDER, help="e.g. --ros-args -p key:=value")
     p.set_defaults(func=_cmd_node)

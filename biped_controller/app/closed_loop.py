@@ -33,7 +33,8 @@ class LoopResult:
     @property
     def rms_error_rad(self) -> np.ndarray:
         """RMS of each actuated joint's output error over the run (rad, 4)."""
-        return np.sqrt(np.mean(self.errors ** 2, axis=0)) if len(self.errors) else np.full(4, np.nan)
+        return (np.sqrt(np.mean(self.errors ** 2, axis=0)) if len(self.errors)
+                else np.full(4, np.nan))
 
 
 def start_state(plan: Plan):
@@ -44,7 +45,8 @@ def start_state(plan: Plan):
 
 def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
              controller_config: ControllerConfig | None = None, model: BipedModel | None = None,
-             control_period_s: float = CONTROL_PERIOD_S, q0=None, qd0=None, max_time_s: float | None = None,
+             control_period_s: float = CONTROL_PERIOD_S, q0=None, qd0=None,
+             max_time_s: float | None = None,
              plant: Plant | None = None, new_plan: tuple[int, Plan] | None = None) -> LoopResult:
     """Walk ``steps`` steps (or until a fall / max_time_s) from the plan's start (or q0, qd0).
 

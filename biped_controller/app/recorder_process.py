@@ -172,7 +172,8 @@ class RecorderProcess:
         deadline = time.monotonic() + timeout_s
         while True:
             counts = self.status()["counts"]
-            if all(counts.get(t, 0) >= n for t, n in expected.items()) or time.monotonic() > deadline:
+            if (all(counts.get(t, 0) >= n for t, n in expected.items())
+                    or time.monotonic() > deadline):
                 return counts
             time.sleep(0.05)
 

@@ -112,7 +112,8 @@ def idl_dependencies(text: str) -> List[str]:
 def _read(type_name: str, ext: str) -> str:
     path = interface_file(type_name, ext)
     if path is None:
-        raise DefinitionNotFound(f"no {ext} file for {type_name} under {[str(p) for p in prefixes()]}")
+        raise DefinitionNotFound(f"no {ext} file for {type_name} under "
+                                 f"{[str(p) for p in prefixes()]}")
     return path.read_text(encoding="utf-8")
 
 

@@ -24,7 +24,8 @@ def bag_files(bag) -> list[Path]:
     if path.is_file():
         return [path]
     files = [path / Path(rel).name for rel in _listed_files(path / "metadata.yaml")]
-    files = [f for f in files if f.is_file()] or sorted(p for p in path.glob("*.mcap") if p.is_file())
+    files = ([f for f in files if f.is_file()]
+             or sorted(p for p in path.glob("*.mcap") if p.is_file()))
     if not files:
         sqlite = sorted(p.name for p in path.iterdir() if p.suffix in (".db3", ".sqlite3"))
         hint = (f" (found {', '.join(sqlite)}: sqlite3 storage is not supported, record with "

@@ -97,8 +97,9 @@ def scan(path) -> dict:
 def recover(bag, out_dir=None, compression: str = "zstd") -> Recovered:
     """Rebuild a finished bag from what is readable in ``bag`` (a bag folder or an .mcap file).
 
-    ``out_dir`` None and ``bag`` a folder: in place — the input file is kept as ``<file>.damaged`` and the bag folder
-    gets a finished ``<name>_0.mcap`` and ``metadata.yaml``. Otherwise a new bag folder
+    ``out_dir`` None and ``bag`` a folder: in place — the input file is kept as
+    ``<file>.damaged`` and the bag folder gets a finished ``<name>_0.mcap`` and
+    ``metadata.yaml``. Otherwise a new bag folder
     ``out_dir`` (must not exist or be empty; default for a loose file: ``<stem>_recovered``
     beside it) is written and the input is left untouched.
     Returns :class:`Recovered` (``saved_messages`` first).
@@ -174,8 +175,8 @@ def main(argv=None) -> int:
         sys.stderr.write(f"biped bag recover: error: {exc}\n")
         return 2
     state = "complete (nothing lost)" if r.complete else f"truncated ({r.error})"
-    sys.stdout.write(f"recovered {r.saved_messages} messages in {r.chunks} chunks from a {state} file "
-                     f"into {r.bag_dir}\n")
+    sys.stdout.write(f"recovered {r.saved_messages} messages in {r.chunks} chunks from a {state} "
+                     f"file into {r.bag_dir}\n")
     for topic, n in sorted(r.topics.items()):
         sys.stdout.write(f"  {topic}: {n}\n")
     if r.damaged_file:

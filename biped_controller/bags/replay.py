@@ -127,7 +127,8 @@ class Player:
         total_s = (self.bag_end_ns - self.bag_start_ns) / 1e9
         at_s = 0.0 if self.position_ns is None else (self.position_ns - self.bag_start_ns) / 1e9
         loop = f", loop {self.loops_done + 1}" if self.loop else ""
-        return (f"played {at_s:.1f} s of {total_s:.1f} s ({100.0 * at_s / total_s if total_s > 0 else 100.0:.0f} %)"
+        return (f"played {at_s:.1f} s of {total_s:.1f} s "
+                f"({100.0 * at_s / total_s if total_s > 0 else 100.0:.0f} %)"
                 f"{loop}, {sum(self.published.values())} messages")
 
     def _wait_until(self, target: float, now: Callable[[], float],

@@ -34,14 +34,16 @@ SERIALIZATION_FORMAT = "cdr"
 ROS_DISTRO = "jazzy"
 #: mcap C++ (rosbag2's) default chunk size
 DEFAULT_CHUNK_SIZE = 768 * 1024
-COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE,
-                "": CompressionType.NONE}
+COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+                "none": CompressionType.NONE, "": CompressionType.NONE}
 LIBRARY = "biped_controller.bags"
 
 # rmw enum values -> the names rosbag2 (v9) writes (rmw_qos_*_policy_to_str)
 HISTORY_NAMES = {0: "system_default", 1: "keep_last", 2: "keep_all", 3: "unknown"}
-RELIABILITY_NAMES = {0: "system_default", 1: "reliable", 2: "best_effort", 3: "unknown", 4: "best_available"}
-DURABILITY_NAMES = {0: "system_default", 1: "transient_local", 2: "volatile", 3: "unknown", 4: "best_available"}
+RELIABILITY_NAMES = {0: "system_default", 1: "reliable", 2: "best_effort", 3: "unknown",
+                     4: "best_available"}
+DURABILITY_NAMES = {0: "system_default", 1: "transient_local", 2: "volatile", 3: "unknown",
+                    4: "best_available"}
 LIVELINESS_NAMES = {0: "system_default", 1: "automatic", 2: "manual_by_node", 3: "manual_by_topic",
                     4: "unknown", 5: "best_available"}
 #: RMW_DURATION_INFINITE as {sec, nsec}
@@ -218,7 +220,8 @@ class BagWriter:
                         encoding, definition = "", ""
                 schema_id = self._mcap.register_schema(
                     name=msg_type, encoding=encoding if encoding is not None else "ros2msg",
-                    data=definition.encode("utf-8") if isinstance(definition, str) else bytes(definition))
+                    data=(definition.encode("utf-8") if isinstance(definition, str)
+                          else bytes(definition)))
                 self._schemas[msg_type] = schema_id
             if type_hash is None:
                 type_hash = definitions.type_hash(msg_type)
@@ -297,7 +300,8 @@ class BagWriter:
             "topics_with_message_count": [
                 {"topic_metadata": {"name": t.name, "type": t.type,
                                     "serialization_format": SERIALIZATION_FORMAT,
-                                    "offered_qos_profiles": [dict(p) for p in t.offered_qos_profiles],
+                                    "offered_qos_profiles": [dict(p) for p in
+                                                             t.offered_qos_profiles],
                                     "type_description_hash": t.type_hash},
                  "message_count": self._counts[t.channel_id]}
                 for t in self._topics.values()],
@@ -328,7 +332,8 @@ class BagWriter:
                 self._raw.close()
             tmp = self.metadata_path.with_name("metadata.yaml.tmp")
             tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info},
-                                          default_flow_style=False, sort_keys=False), encoding="utf-8")
+                                          default_flow_style=False, sort_keys=False),
+                           encoding="utf-8")
             os.replace(tmp, self.metadata_path)
             return info
 

@@ -169,7 +169,8 @@ class WalkingController:
                                       else control_step_function(self.model, n))
         self._n4 = 4 * n
         o = 10 + 3 * self._n4
-        self._x_com, self._x_gain, self._x_blend = slice(o, o + 2), slice(o + 2, o + 10), slice(o + 10, o + 20)
+        self._x_com, self._x_gain, self._x_blend = (slice(o, o + 2), slice(o + 2, o + 10),
+                                                    slice(o + 10, o + 20))
         self._step.x[self._x_gain] = np.concatenate([self.config.kp, self.config.kd])
         self._load_reference()
 
@@ -199,7 +200,8 @@ class WalkingController:
         self._blend[9] = blend_to
         if self.config.mode == "phase-ct":
             out = self._evaluate(q, qd)
-            y, ydot, s, sdot = out[PACK_OUT["y"]], out[PACK_OUT["ydot"]], out[PACK_OUT["s"]], out[PACK_OUT["sdot"]]
+            y, ydot, s, sdot = (out[PACK_OUT["y"]], out[PACK_OUT["ydot"]], out[PACK_OUT["s"]],
+                                out[PACK_OUT["sdot"]])
             s0 = float(min(s, blend_to - 1e-3))
             self._blend[0:4] = y
             self._blend[4:8] = ydot / sdot if abs(sdot) > 1e-6 else 0.0
@@ -251,8 +253,9 @@ class WalkingController:
             du = np.zeros(4)
         else:
             du = ref.impulse_torques
-        return ControlOutput(u=np.clip(u, -limit, limit), du_switch=np.array(du, float), reference=h,
-                             error=y, error_rate=ydot, phase=phase, mode=self.config.mode)
+        return ControlOutput(u=np.clip(u, -limit, limit), du_switch=np.array(du, float),
+                             reference=h, error=y, error_rate=ydot, phase=phase,
+                             mode=self.config.mode)
 
     def safe_output(self, qd) -> np.ndarray:
         """Damping only (safe mode)."""

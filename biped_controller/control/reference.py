@@ -41,9 +41,9 @@ class PhaseReference:
         s_dense = (cx - self.com_x0) / span
         if span <= 0 or np.any(np.diff(s_dense) <= 0):
             raise ValueError("plan: the CoM does not move monotonically forward; no phase variable")
-        nodes = 0.5 * (1.0 - np.cos(np.pi * np.arange(degree + 1) / degree))   # Lobatto in [0, 1]
-        t = np.interp(nodes, s_dense, dense_t)                                 # initial guess
-        for _ in range(8):                                                     # Newton on s(t) = s_j
+        nodes = 0.5 * (1.0 - np.cos(np.pi * np.arange(degree + 1) / degree))  # Lobatto in [0, 1]
+        t = np.interp(nodes, s_dense, dense_t)                                # initial guess
+        for _ in range(8):                                                    # Newton on s(t) = s_j
             e = plan.evaluate(t)
             s_t = (e["com"][:, 0] - self.com_x0) / span
             vcom = _com_velocity(plan, e)
@@ -54,8 +54,11 @@ class PhaseReference:
         if np.max(np.abs(s_check - nodes)) > 1e-9:
             raise ValueError("plan: could not invert the phase s(t) to 1e-9")
         u = 2.0 * nodes - 1.0
-        fit = lambda values: npcheb.chebfit(u, values, degree)
-        self.coeffs = np.vstack([fit(e["q"][:, j]) for j in range(1, 5)])       # 4 x (degree+1), in u
+
+        def fit(values):
+            return npcheb.chebfit(u, values, degree)
+
+        self.coeffs = np.vstack([fit(e["q"][:, j]) for j in range(1, 5)])     # 4 x (degree+1), in u
         # derivatives in s: d/ds = 2 d/du
         self.coeffs_s = np.vstack([2.0 * _pad(npcheb.chebder(c), degree) for c in self.coeffs])
         self.coeffs_ss = np.vstack([4.0 * _pad(npcheb.chebder(c, 2), degree) for c in self.coeffs])
@@ -104,4 +107,5 @@ def _pad(c, degree):
 
 def _com_velocity(plan, ev):
     model = plan.evaluator().model
-    return np.array([float(np.asarray(model.com_velocity(q, qd))[0, 0]) for q, qd in zip(ev["q"], ev["qd"])])
+    return np.array([float(np.asarray(model.com_velocity(q, qd))[0, 0])
+                     for q, qd in zip(ev["q"], ev["qd"], strict=True)])

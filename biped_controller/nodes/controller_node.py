@@ -57,16 +57,21 @@ class ControllerNode(Node):
         a = AdjustConfig()
         self.adjust_config = AdjustConfig(
             gain=float(self.declare_parameter("adjust_gain", a.gain).value),
-            stride_threshold_m=float(self.declare_parameter("stride_threshold_m", a.stride_threshold_m).value),
-            period_threshold_s=float(self.declare_parameter("period_threshold_s", a.period_threshold_s).value)
+            stride_threshold_m=float(self.declare_parameter("stride_threshold_m",
+                                                            a.stride_threshold_m).value),
+            period_threshold_s=float(self.declare_parameter("period_threshold_s",
+                                                            a.period_threshold_s).value)
         ).validated()
         self.model = BipedModel(load_params(params_file or None))
         self.controller: WalkingController | None = None
         self.adjuster: GaitAdjuster | None = None
         self.messages_sent = collections.Counter()         # per topic, what this node sent
-        self.pub_cmd = counted_publisher(self, self.messages_sent, JointCommand, "/biped/command", RELIABLE)
-        self.pub_state = counted_publisher(self, self.messages_sent, WalkerState, "/biped/walker_state", RELIABLE)
-        self.pub_request = counted_publisher(self, self.messages_sent, GaitRequest, "/biped/gait_request", RELIABLE)
+        self.pub_cmd = counted_publisher(self, self.messages_sent, JointCommand, "/biped/command",
+                                         RELIABLE)
+        self.pub_state = counted_publisher(self, self.messages_sent, WalkerState,
+                                           "/biped/walker_state", RELIABLE)
+        self.pub_request = counted_publisher(self, self.messages_sent, GaitRequest,
+                                             "/biped/gait_request", RELIABLE)
         self.create_subscription(GaitPlan, "/biped/gait_plan", self._on_plan, LATCHED)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, RELIABLE)
         self.create_subscription(ContactState, "/biped/contact", self._on_contact, RELIABLE)
@@ -92,7 +97,8 @@ class ControllerNode(Node):
             plan = plan_from_msg(msg, self.model)
             if self.controller is None:
                 self.controller = WalkingController(self.model, plan, self.config)
-                self.adjuster = GaitAdjuster(plan.spec.stride_m, plan.spec.period_s, self.adjust_config)
+                self.adjuster = GaitAdjuster(plan.spec.stride_m, plan.spec.period_s,
+                                             self.adjust_config)
                 self.plans_taken = 1
                 self.reason = ""
             else:
@@ -116,7 +122,8 @@ class ControllerNode(Node):
         self._js = None
         self._last_state_wall = time.monotonic()
         if self._last_cmd is not None and self._last_cmd.header.stamp == js.header.stamp:
-            self.pub_cmd.publish(self._last_cmd)   # a re-sent state (lockstep watchdog): same answer
+            # a re-sent state (lockstep watchdog): same answer
+            self.pub_cmd.publish(self._last_cmd)
             return
         if self.mode == WalkerState.MODE_SAFE:
             self.mode, self.reason = WalkerState.MODE_WALKING, "state is back"
@@ -165,7 +172,8 @@ class ControllerNode(Node):
             self.plans_taken += 1
             spec = self.controller.plan.spec
             self.adjuster.set_plan(spec.stride_m, spec.period_s)
-            self.get_logger().info(f"step {c.step_index}: took plan '{spec.request_id}' (S = {spec.stride_m} m)")
+            self.get_logger().info(f"step {c.step_index}: took plan '{spec.request_id}' "
+                                   f"(S = {spec.stride_m} m)")
         if not first and self._touchdown is not None and self.adjust_enabled:
             t0, x0 = self._touchdown
             wanted = self.adjuster.on_touchdown(t - t0, c.stance_foot_x_m - x0)
@@ -174,7 +182,8 @@ class ControllerNode(Node):
                                                          request_id=f"adjust-{c.step_index}")
                 self.pub_request.publish(request_from_spec(spec))
                 self.replans_requested += 1
-                self.get_logger().info(f"gait adjustment: requesting S = {wanted[0]} m, t_f = {wanted[1]} s")
+                self.get_logger().info(f"gait adjustment: requesting S = {wanted[0]} m, "
+                                       f"t_f = {wanted[1]} s")
         self._touchdown = (t, c.stance_foot_x_m)
 
     def _publish_state(self, stamp, c, q, qd, out, u):
@@ -214,7 +223,8 @@ class ControllerNode(Node):
         e = np.array(self.errors) if self.errors else np.zeros((0, 4))
         rms = np.sqrt(np.mean(e ** 2, axis=0)) if len(e) else np.full(4, np.nan)
         return {"control_steps": len(self.errors), "steps": self._step_index or 0,
-                "rms_tracking_error_rad": dict(zip(ACTUATED_JOINTS, (float(x) for x in rms))),
+                "rms_tracking_error_rad": dict(zip(ACTUATED_JOINTS, (float(x) for x in rms),
+                                                   strict=True)),
                 "plans_used": self.plans_taken, "replans_requested": self.replans_requested}
 
     def destroy_node(self):

@@ -1,4 +1,5 @@
-"""plant_node: the simulated robot, a thin ROS shell around :class:`biped_controller.sim.plant.Plant`.
+"""plant_node: the simulated robot, a thin ROS shell around
+:class:`biped_controller.sim.plant.Plant`.
 
 Topics
   pub  /clock                 rosgraph_msgs/Clock        sim time, every control period
@@ -55,10 +56,14 @@ class PlantNode(Node):
     def __init__(self, **kwargs):
         super().__init__("plant", **kwargs)
         d = PlantConfig()
-        dp = lambda name, default: self.declare_parameter(name, default).value
+
+        def dp(name, default):
+            return self.declare_parameter(name, default).value
+
         push_time = float(dp("push_time_s", -1.0))
         self.config = PlantConfig(
-            internal_step_s=float(dp("internal_step_s", d.internal_step_s)), mu=float(dp("mu", d.mu)),
+            internal_step_s=float(dp("internal_step_s", d.internal_step_s)),
+            mu=float(dp("mu", d.mu)),
             mass_factors=tuple(float(x) for x in dp("mass_factors", list(d.mass_factors))),
             inertia_factors=tuple(float(x) for x in dp("inertia_factors", list(d.inertia_factors))),
             push_impulse_ns=float(dp("push_impulse_ns", d.push_impulse_ns)),
@@ -77,13 +82,17 @@ class PlantNode(Node):
         self.started = False
         self.messages_sent = collections.Counter()         # per topic, what this node sent
         self.pub_clock = counted_publisher(self, self.messages_sent, Clock, "/clock", 10)
-        self.pub_js = counted_publisher(self, self.messages_sent, JointState, "/joint_states", RELIABLE)
+        self.pub_js = counted_publisher(self, self.messages_sent, JointState, "/joint_states",
+                                        RELIABLE)
         self.pub_imu = counted_publisher(self, self.messages_sent, Imu, "/biped/imu", RELIABLE)
-        self.pub_contact = counted_publisher(self, self.messages_sent, ContactState, "/biped/contact", RELIABLE)
-        self.pub_desc = counted_publisher(self, self.messages_sent, String, "/robot_description", LATCHED)
+        self.pub_contact = counted_publisher(self, self.messages_sent, ContactState,
+                                             "/biped/contact", RELIABLE)
+        self.pub_desc = counted_publisher(self, self.messages_sent, String, "/robot_description",
+                                          LATCHED)
         self.pub_desc.publish(String(data=biped_urdf(self.plant.params)))
         self.create_subscription(JointCommand, "/biped/command", self._on_command, RELIABLE)
-        self.create_subscription(Float64MultiArray, "/biped/effort_controller/commands", self._on_effort, 10)
+        self.create_subscription(Float64MultiArray, "/biped/effort_controller/commands",
+                                 self._on_effort, 10)
         self.create_subscription(GaitPlan, "/biped/gait_plan", self._on_plan, LATCHED)
         self._u, self._du = np.zeros(4), np.zeros(4)
         self._state_stamp = None
@@ -115,7 +124,8 @@ class PlantNode(Node):
             return                                      # answers an older state
         try:
             self._u = self._chain(msg.joint_names, msg.effort)
-            self._du = self._chain(msg.joint_names, msg.switch_impulse) if len(msg.switch_impulse) else np.zeros(4)
+            self._du = (self._chain(msg.joint_names, msg.switch_impulse)
+                        if len(msg.switch_impulse) else np.zeros(4))
         except ValueError as exc:
             self.get_logger().error(f"bad command: {exc}")
             return
@@ -126,7 +136,8 @@ class PlantNode(Node):
         if self.lockstep:
             return
         if len(msg.data) != 4 or not all(math.isfinite(x) for x in msg.data):
-            self.get_logger().error("effort command: need 4 finite values [left_hip, left_knee, right_hip, right_knee]")
+            self.get_logger().error("effort command: need 4 finite values "
+                                    "[left_hip, left_knee, right_hip, right_knee]")
             return
         self._u = actuated_to_chain(msg.data, self.plant.stance_leg)
         self._du = np.zeros(4)
@@ -134,7 +145,7 @@ class PlantNode(Node):
     def _chain(self, names, values) -> np.ndarray:
         if len(names) != len(values):
             raise ValueError(f"{len(names)} joint names for {len(values)} values")
-        by_name = dict(zip(names, values))
+        by_name = dict(zip(names, values, strict=True))
         missing = [n for n in ACTUATED_PHYSICAL if n not in by_name]
         if missing:
             raise ValueError(f"missing joints {missing}")
@@ -157,7 +168,8 @@ class PlantNode(Node):
             if ev.kind == "heel_strike":
                 self.footholds.append(self.plant.stance_foot_x)
         self.publish_state()
-        if self.summary_json and (self.plant.fallen or (self.max_steps and self.plant.step_index >= self.max_steps)):
+        if self.summary_json and (self.plant.fallen
+                                  or (self.max_steps and self.plant.step_index >= self.max_steps)):
             self.write_summary()
 
     def summary(self) -> dict:
@@ -181,7 +193,8 @@ class PlantNode(Node):
 
     def _lockstep_watchdog(self):
         done = self.plant.fallen or (self.max_steps and self.plant.step_index >= self.max_steps)
-        if self.started and not done and time.monotonic() - self._last_publish_wall > self.lockstep_timeout_s:
+        if (self.started and not done
+                and time.monotonic() - self._last_publish_wall > self.lockstep_timeout_s):
             self.publish_state()                        # a lost message must not stall the loop
 
     @property
@@ -212,7 +225,8 @@ class PlantNode(Node):
         half = 0.5 * imu["pitch_rad"]
         m.orientation.w, m.orientation.y = math.cos(half), math.sin(half)
         m.angular_velocity.y = imu["pitch_rate_radps"]
-        m.linear_acceleration.x, m.linear_acceleration.z = (float(v) for v in imu["specific_force_mps2"])
+        m.linear_acceleration.x, m.linear_acceleration.z = (float(v)
+                                                            for v in imu["specific_force_mps2"])
         self._publish(self.pub_imu, m, "/biped/imu")
         js = JointState()
         js.header.stamp = stamp

@@ -68,9 +68,13 @@ class RecorderNode(Node):
     """Records the graph's topics into a rosbag2 MCAP bag (see the module docstring)."""
     def __init__(self, node_name: str = "recorder", **kwargs):
         super().__init__(node_name, **kwargs)
-        dp = lambda name, default: self.declare_parameter(name, default).value
+
+        def dp(name, default):
+            return self.declare_parameter(name, default).value
+
         output = dp("output", "") or default_bag_name()
-        self._topics = [t for t in (self.declare_parameter("topics", Parameter.Type.STRING_ARRAY).value or [])
+        self._topics = [t for t in
+                        (self.declare_parameter("topics", Parameter.Type.STRING_ARRAY).value or [])
                         if t]
         regex = dp("regex", "")
         exclude = dp("exclude_regex", "")
@@ -106,7 +110,8 @@ class RecorderNode(Node):
         if self._exclude is not None and self._exclude.fullmatch(topic):
             return False
         if self._topics or self._regex is not None:
-            return topic in self._topics or (self._regex is not None and bool(self._regex.fullmatch(topic)))
+            return topic in self._topics or (self._regex is not None
+                                             and bool(self._regex.fullmatch(topic)))
         return self._hidden or not _hidden(topic)
 
     def _tick(self) -> None:
@@ -132,7 +137,8 @@ class RecorderNode(Node):
             cls = message_class(type_name)
             if cls is None:
                 self._skipped[topic] = type_name
-                self.get_logger().warning(f"not recording {topic}: type {type_name} does not import")
+                self.get_logger().warning(f"not recording {topic}: type {type_name} "
+                                          "does not import")
                 continue
             offered = [i.qos_profile for i in infos if i.topic_type == type_name]
             cid = self.writer.add_topic(topic, type_name, [offered_profile(q) for q in offered])
@@ -153,6 +159,11 @@ class RecorderNode(Node):
     def message_counts(self) -> Dict[str, int]:
         """Messages recorded per topic so far."""
         return self.writer.message_counts()
+
+    def publisher_count(self, topic: str) -> int:
+        """Publishers the recording subscription of ``topic`` has matched (0: not recorded)."""
+        sub = self._subs.get(topic)
+        return sub.get_publisher_count() if sub is not None else 0
 
     @property
     def recorded_topics(self):

@@ -44,11 +44,15 @@ class ReplayNode(Node):
     """Plays a bag back into the graph (see the module docstring)."""
     def __init__(self, node_name: str = "replay", **kwargs):
         super().__init__(node_name, **kwargs)
-        dp = lambda name, default: self.declare_parameter(name, default).value
+
+        def dp(name, default):
+            return self.declare_parameter(name, default).value
+
         bag = dp("bag", "")
         if not bag:
             raise ValueError("bag: parameter required (a bag folder or .mcap file)")
-        topics = [t for t in (self.declare_parameter("topics", Parameter.Type.STRING_ARRAY).value or []) if t]
+        topics = [t for t in (self.declare_parameter("topics", Parameter.Type.STRING_ARRAY).value
+                              or []) if t]
         self.player = Player(bag, rate=float(dp("rate", 1.0)), loop=bool(dp("loop", False)),
                              start_offset_s=float(dp("start_offset_s", 0.0)), topics=topics or None,
                              clock=bool(dp("clock", False)))
@@ -138,7 +142,8 @@ class ReplayNode(Node):
         schedule (origins, bag start, start offset, rate)."""
         return {"published": dict(self.player.published), "loops": self.player.loops_done,
                 "bag": str(self.player.path), "error": repr(self.error) if self.error else None,
-                "origins_ns": list(self.player.origins_ns), "bag_start_ns": self.player.bag_start_ns,
+                "origins_ns": list(self.player.origins_ns),
+                "bag_start_ns": self.player.bag_start_ns,
                 "start_offset_ns": self.player.start_offset_ns, "rate": self.player.rate}
 
     def destroy_node(self):

@@ -47,8 +47,8 @@ __all__ = ["PlantConfig", "Plant", "PlantEvent", "FALL_REASONS"]
 
 #: Every reason string a fall can carry.
 FALL_REASONS = ("hip too low", "torso on the ground", "knee on the ground", "stance foot lifting",
-                "stance foot slipping", "slip at heel strike", "trailing foot pushed into the ground",
-                "slip at push", "solver divergence")
+                "stance foot slipping", "slip at heel strike",
+                "trailing foot pushed into the ground", "slip at push", "solver divergence")
 
 # Inputs of the fused functions (block, probe, sensors): state and torques first; then the
 # block's substep lengths and parameters, the probe's one step length.
@@ -204,7 +204,8 @@ def _probe(model: BipedModel) -> ca.Function:
     q, qd = model.rk4_step(x[_IN_Q], x[_IN_QD], x[_IN_U], x[_IN_DT])
     pts = model.points(q)
     vz = model.swing_foot_velocity(q, qd)[1]
-    return ca.Function("plant_probe", [x], [ca.vertcat(q, qd, pts[0, 5], pts[1, 5], vz)], {"cse": True})
+    return ca.Function("plant_probe", [x], [ca.vertcat(q, qd, pts[0, 5], pts[1, 5], vz)],
+                       {"cse": True})
 
 
 def _sensors(model: BipedModel) -> ca.Function:
@@ -262,7 +263,8 @@ class Plant:
         self._compiled = False
         try:
             from biped_planner.compiled import compile_functions
-            fns = compile_functions({f.name(): f for f in (self._block_sx, self._probe_sx, self._sensors_sx)})
+            fns = compile_functions({f.name(): f for f in (self._block_sx, self._probe_sx,
+                                                           self._sensors_sx)})
         except Exception:                               # no working compiler: keep the VM
             fns = None
         if fns:
@@ -270,7 +272,8 @@ class Plant:
             self._compiled = True
 
     def _use(self, block: ca.Function, probe: ca.Function, sensors: ca.Function):
-        self._block, self._probe, self._sensors = BufferedFunction(block), BufferedFunction(probe), BufferedFunction(sensors)
+        self._block, self._probe, self._sensors = (BufferedFunction(block), BufferedFunction(probe),
+                                                   BufferedFunction(sensors))
         self._block.x[_IN_DT + self._n:] = self._par
 
     def reset(self, q, qd, stance_leg: str = "left", t_s: float = 0.0):
@@ -377,7 +380,7 @@ class Plant:
             x[_IN_QD] = self.qd
             x[_IN_DT:_IN_DT + m] = dts[start:stop]
             if m < N:
-                x[_IN_DT + m:_IN_DT + N] = 0.0                     # padded substeps: dt = 0, no change
+                x[_IN_DT + m:_IN_DT + N] = 0.0        # padded substeps: dt = 0, no change
             Y = blk_fn.call()
             j = m - 1
             chk = Y[_CHK, j]
@@ -473,18 +476,21 @@ class Plant:
         du_map = np.zeros(4) if spread else du
         qp, qdp, lam, vtr, _ = self.model.impact_map(q_minus, qd_minus, du_map)
         qp, qdp, lam, vtr = _col(qp), _col(qdp), _col(lam), _col(vtr)
-        extra = dict(ground_impulse_ns=lam, trailing_foot_velocity_mps=vtr, joint_impulse_nms=du_map,
-                     commanded_joint_impulse_nms=du.copy(), q_minus=q_minus, qd_minus=qd_minus,
-                     q_plus=qp, qd_plus=qdp, swing_foot_height_m=float(r[_SWZ]))
+        extra = dict(ground_impulse_ns=lam, trailing_foot_velocity_mps=vtr,
+                     joint_impulse_nms=du_map, commanded_joint_impulse_nms=du.copy(),
+                     q_minus=q_minus, qd_minus=qd_minus, q_plus=qp, qd_plus=qdp,
+                     swing_foot_height_m=float(r[_SWZ]))
         if not (lam[1] > 0 and abs(lam[0]) <= cfg.mu * lam[1]):
             self.q, self.qd = q_minus, qd_minus
             return self._fall("slip at heel strike", **extra)
         if vtr[1] < -cfg.trailing_foot_tolerance_mps:
             # the old stance foot would move into the ground: a double impact, in which it takes
             # a normal impulse (it must push, not pull) that stops its vertical motion
-            qp, qdp, lam, lam1, qdep = (_col(v) for v in self.model.impact_map_double(q_minus, qd_minus, du_map))
+            qp, qdp, lam, lam1, qdep = (_col(v) for v in
+                                        self.model.impact_map_double(q_minus, qd_minus, du_map))
             extra.update(q_plus=qp, qd_plus=qdp, ground_impulse_ns=lam,
-                         trailing_foot_velocity_mps=qdep[0:2], trailing_impulse_ns=np.array([0.0, lam1[0]]))
+                         trailing_foot_velocity_mps=qdep[0:2],
+                         trailing_impulse_ns=np.array([0.0, lam1[0]]))
             ok = lam1[0] >= 0 and lam[1] > 0 and abs(lam[0]) <= cfg.mu * lam[1]
             if not ok:
                 self.q, self.qd = q_minus, qd_minus
@@ -579,7 +585,8 @@ class Plant:
         # single support only: the swing foot is never in contact (a strike relabels at once)
         legs = {self.stance_leg: bool(F[1] > 0), other_leg(self.stance_leg): False}
         return {"stance_leg": self.stance_leg, "left": legs["left"], "right": legs["right"],
-                "ground_force_n": F, "friction_ratio": float(abs(F[0]) / F[1]) if F[1] > 0 else math.inf,
+                "ground_force_n": F,
+                "friction_ratio": float(abs(F[0]) / F[1]) if F[1] > 0 else math.inf,
                 "swing_foot_height_m": float(s["points"][1, 5]),
                 "swing_foot_velocity_mps": s["swing_vel"]}
 

@@ -148,11 +148,15 @@ class BipedModel:
         m, inertia, g = self.masses, self.inertias, self.gravity
         points, coms, com_acc, prox, phi, phid, phidd = self._kinematics(qe, qde, qdde)
         eff = [m[j] * (com_acc[j] + ca.vertcat(0, g)) for j in range(5)]  # m (a - g_vec)
-        cross = lambda r, f: r[1] * f[0] - r[0] * f[1]                     # (r x f)_y
+
+        def cross(r, f):
+            return r[1] * f[0] - r[0] * f[1]  # (r x f)_y
+
         force = sum(eff)
         tau = []
         for i in range(5):
-            tau.append(sum(cross(coms[j] - prox[i], eff[j]) + inertia[j] * phidd[j] for j in range(i, 5)))
+            tau.append(sum(cross(coms[j] - prox[i], eff[j]) + inertia[j] * phidd[j]
+                           for j in range(i, 5)))
         return ca.vertcat(force, *tau)
 
     def _build(self):
@@ -185,9 +189,12 @@ class BipedModel:
         qs, qds, qdds = ca.SX.sym("q", 5), ca.SX.sym("qd", 5), ca.SX.sym("qdd", 5)
         us = ca.SX.sym("u", 4)
         zero2 = ca.SX.zeros(2, 1)
-        sub = lambda expr: ca.substitute([expr], [qe, qde, qdde],
-                                         [ca.vertcat(zero2, qs), ca.vertcat(zero2, qds),
-                                          ca.vertcat(zero2, qdds)])[0]
+
+        def sub(expr):
+            return ca.substitute([expr], [qe, qde, qdde],
+                                 [ca.vertcat(zero2, qs), ca.vertcat(zero2, qds),
+                                  ca.vertcat(zero2, qdds)])[0]
+
         tau_pin = sub(tau_e)
         M = sub(Me[2:, 2:])
         h = ca.substitute(tau_pin[2:], qdds, ca.SX.zeros(5, 1))
@@ -227,19 +234,22 @@ class BipedModel:
         qd_plus = ca.mtimes(ca.DM(RELABEL), qde_plus[2:7])
         self.impact_map = ca.Function(
             "impact_map", [qs, qds, du], [q_plus, qd_plus, lam, qde_plus[0:2], qde_plus],
-            ["q", "qd", "du"], ["q_plus", "qd_plus", "ground_impulse", "trailing_foot_velocity", "qde_plus"])
+            ["q", "qd", "du"],
+            ["q_plus", "qd_plus", "ground_impulse", "trailing_foot_velocity", "qde_plus"])
 
         # Double impact: if the old stance foot would be driven into the ground, it takes a
         # normal (frictionless) inelastic impulse too, which stops its vertical motion
         # (E1: the base point's z row); its horizontal velocity is left as it is.
         E1 = ca.horzcat(ca.SX.zeros(1, 1), ca.SX.ones(1, 1), ca.SX.zeros(1, 5))
-        kkt2 = ca.blockcat([[Me_pin, -E2.T, -E1.T], [E2, ca.SX.zeros(2, 3)], [E1, ca.SX.zeros(1, 3)]])
+        kkt2 = ca.blockcat([[Me_pin, -E2.T, -E1.T], [E2, ca.SX.zeros(2, 3)],
+                            [E1, ca.SX.zeros(1, 3)]])
         rhs2 = ca.vertcat(ca.mtimes(Me_pin, qde_minus) + ca.mtimes(Be, du), ca.SX.zeros(3, 1))
         sol2 = ca.solve(kkt2, rhs2)
         self.impact_map_double = ca.Function(
             "impact_map_double", [qs, qds, du],
             [q_plus, ca.mtimes(ca.DM(RELABEL), sol2[2:7]), sol2[7:9], sol2[9], sol2[0:7]],
-            ["q", "qd", "du"], ["q_plus", "qd_plus", "ground_impulse", "trailing_normal_impulse", "qde_plus"])
+            ["q", "qd", "du"],
+            ["q_plus", "qd_plus", "ground_impulse", "trailing_normal_impulse", "qde_plus"])
 
         # The same equations solved the other way (the planner's Eqs. 14, 33-36): given the
         # state before the strike and the velocities after it (new labels, pinned at the new
@@ -262,7 +272,10 @@ class BipedModel:
 
         # One classical Runge-Kutta step of the pinned dynamics (torques held)
         dt = ca.SX.sym("dt")
-        f = lambda qq, vv: self.forward_dynamics(qq, vv, us)
+
+        def f(qq, vv):
+            return self.forward_dynamics(qq, vv, us)
+
         k1q, k1v = qds, f(qs, qds)
         k2q, k2v = qds + 0.5 * dt * k1v, f(qs + 0.5 * dt * k1q, qds + 0.5 * dt * k1v)
         k3q, k3v = qds + 0.5 * dt * k2v, f(qs + 0.5 * dt * k2q, qds + 0.5 * dt * k2v)

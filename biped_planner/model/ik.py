@@ -29,7 +29,10 @@ def _two_link(d_vec_x, d_vec_z, l_a, l_b):
     """
     d = ca.sqrt(d_vec_x ** 2 + d_vec_z ** 2)
     psi = ca.atan2(d_vec_x, d_vec_z)
-    clamp = lambda c: ca.fmin(ca.fmax(c, -1 + _EPS), 1 - _EPS)
+
+    def clamp(c):
+        return ca.fmin(ca.fmax(c, -1 + _EPS), 1 - _EPS)
+
     delta_a = ca.acos(clamp((l_a ** 2 + d ** 2 - l_b ** 2) / (2 * l_a * d)))
     delta_b = ca.acos(clamp((l_b ** 2 + d ** 2 - l_a ** 2) / (2 * l_b * d)))
     return psi, delta_a, delta_b, d
@@ -47,7 +50,8 @@ def leg_angles(hip, foot_swing, lengths):
     psi, d_foot, d_hip, d = _two_link(hip[0], hip[1], L1, L2)
     phi1 = psi + d_foot
     phi2 = psi - d_hip
-    # swing: span hip -> foot = -d e(psi_s); thigh -e(psi_s - delta_hip), shank -e(psi_s + delta_foot)
+    # swing: span hip -> foot = -d e(psi_s); thigh -e(psi_s - delta_hip),
+    # shank -e(psi_s + delta_foot)
     sx, sz = foot_swing[0] - hip[0], foot_swing[1] - hip[1]
     psi_s, ds_hip, ds_foot, d_s = _two_link(-sx, -sz, L4, L5)
     phi4 = psi_s - ds_hip

@@ -61,7 +61,8 @@ class RobotParams:
     def chain_links(self) -> tuple[Link, ...]:
         """The five chain links (paper's 1..5) with the mismatch factors applied."""
         out = []
-        for kind, fm, fi in zip(CHAIN_LINK_KINDS, self.mass_factors, self.inertia_factors):
+        for kind, fm, fi in zip(CHAIN_LINK_KINDS, self.mass_factors, self.inertia_factors,
+                                strict=True):
             base = self.link(kind)
             out.append(Link(base.length_m, base.mass_kg * fm, base.inertia_kgm2 * fi))
         return tuple(out)
@@ -85,12 +86,14 @@ class RobotParams:
         return dataclasses.replace(self, mass_factors=mf, inertia_factors=inf)
 
     def to_dict(self) -> dict[str, Any]:
-        """The parameters in the YAML file's layout (round-trips through :func:`params_from_dict`)."""
+        """The parameters in the YAML file's layout (round-trips through
+        :func:`params_from_dict`)."""
         return {
             "gravity_mps2": self.gravity_mps2,
             "links": {k: dataclasses.asdict(self.link(k)) for k in LINK_KINDS},
-            "actuators": {"r_over_kt2": dict(zip(ACTUATED_JOINTS, self.r_over_kt2))},
-            "limits": {"effort_nm": self.effort_limit_nm, "velocity_radps": self.velocity_limit_radps},
+            "actuators": {"r_over_kt2": dict(zip(ACTUATED_JOINTS, self.r_over_kt2, strict=True))},
+            "limits": {"effort_nm": self.effort_limit_nm,
+                       "velocity_radps": self.velocity_limit_radps},
         }
 
 

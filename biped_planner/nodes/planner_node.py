@@ -3,9 +3,11 @@
 Topics
   sub  /biped/gait_request   biped_msgs/GaitRequest   (reliable, depth 10)
   pub  /biped/gait_response  biped_msgs/GaitPlan      every answer: success, failure, superseded
-  pub  /biped/gait_plan      biped_msgs/GaitPlan      the plan in force (reliable, transient_local, depth 1)
+  pub  /biped/gait_plan      biped_msgs/GaitPlan      the plan in force (reliable,
+                                                      transient_local, depth 1)
   pub  /biped/joint_trajectory trajectory_msgs/JointTrajectory  the plan in force, sampled
-  pub  /biped/markers        visualization_msgs/MarkerArray     the robot, ~30 Hz (from the plant's state)
+  pub  /biped/markers        visualization_msgs/MarkerArray     the robot, ~30 Hz (from the
+                                                                plant's state)
   sub  /joint_states, /biped/contact                  for the markers
 Parameters: params_file (robot YAML, '' = Table 1), nodes (Chebyshev intervals), the default
 request's fields (stride_m, period_s, impulse_weight, ...), trajectory_rate_hz, markers_rate_hz,
@@ -53,16 +55,21 @@ class PlannerNode(Node):
             self.declare_parameter(f, getattr(defaults, f))
         params_file = self.declare_parameter("params_file", "").value
         nodes = self.declare_parameter("nodes", PlannerOptions.nodes).value
-        self.trajectory_rate_hz = float(self.declare_parameter("trajectory_rate_hz", TRAJECTORY_RATE_HZ).value)
+        self.trajectory_rate_hz = float(self.declare_parameter("trajectory_rate_hz",
+                                                               TRAJECTORY_RATE_HZ).value)
         markers_rate = float(self.declare_parameter("markers_rate_hz", 30.0).value)
         self.model = BipedModel(load_params(params_file or None))
         self.planner = Planner(self.model, PlannerOptions(nodes=int(nodes)),
                                progress=lambda m: self.get_logger().info(m))
         self.messages_sent = collections.Counter()         # per topic, what this node sent
-        self.pub_response = counted_publisher(self, self.messages_sent, GaitPlan, "/biped/gait_response", RELIABLE)
-        self.pub_plan = counted_publisher(self, self.messages_sent, GaitPlan, "/biped/gait_plan", LATCHED)
-        self.pub_traj = counted_publisher(self, self.messages_sent, JointTrajectory, "/biped/joint_trajectory", LATCHED)
-        self.pub_markers = counted_publisher(self, self.messages_sent, MarkerArray, "/biped/markers", 10)
+        self.pub_response = counted_publisher(self, self.messages_sent, GaitPlan,
+                                              "/biped/gait_response", RELIABLE)
+        self.pub_plan = counted_publisher(self, self.messages_sent, GaitPlan,
+                                          "/biped/gait_plan", LATCHED)
+        self.pub_traj = counted_publisher(self, self.messages_sent, JointTrajectory,
+                                          "/biped/joint_trajectory", LATCHED)
+        self.pub_markers = counted_publisher(self, self.messages_sent, MarkerArray,
+                                             "/biped/markers", 10)
         self.create_subscription(GaitRequest, "/biped/gait_request", self._on_request, RELIABLE)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, 10)
         self.create_subscription(ContactState, "/biped/contact", self._on_contact, 10)
@@ -82,7 +89,8 @@ class PlannerNode(Node):
     def plan_startup(self) -> None:
         """Plan the gait of the node's parameters (done at start-up unless ``plan_at_startup``
         is false: then whoever starts the node calls this, e.g. once a recorder listens)."""
-        startup = GaitSpec(**{f: self.get_parameter(f).value for f in SPEC_FIELDS}, request_id="startup")
+        startup = GaitSpec(**{f: self.get_parameter(f).value for f in SPEC_FIELDS},
+                           request_id="startup")
         self._enqueue(startup, "startup")
 
     # ------------------------------------------------------------------ requests
@@ -106,6 +114,11 @@ class PlannerNode(Node):
         """True when no request is queued or being solved."""
         with self._cv:
             return self._queued is None and not self._busy
+
+    def solving(self) -> bool:
+        """True while a request is being solved and none waits behind it."""
+        with self._cv:
+            return self._busy and self._queued is None
 
     def _work(self):
         while True:
@@ -133,7 +146,8 @@ class PlannerNode(Node):
             return
         except Exception as exc:  # noqa: BLE001 - the node keeps running whatever happens
             self.get_logger().error(f"request '{request_id}' failed: {type(exc).__name__}: {exc}")
-            self._answer(failure_msg(spec, request_id, f"planner error: {type(exc).__name__}: {exc}", stamp))
+            self._answer(failure_msg(spec, request_id,
+                                     f"planner error: {type(exc).__name__}: {exc}", stamp))
             return
         msg = plan_to_msg(plan, stamp, self.trajectory_rate_hz)
         self._answer(msg)
@@ -141,7 +155,8 @@ class PlannerNode(Node):
             self.pub_plan.publish(msg)
             self.pub_traj.publish(msg.trajectory)
             self.get_logger().info(f"plan '{request_id}' in force: S = {spec.stride_m} m, t_f = "
-                                   f"{spec.period_s} s, J = {plan.cost:.4g}, {plan.solve_time_s * 1e3:.0f} ms")
+                                   f"{spec.period_s} s, J = {plan.cost:.4g}, "
+                                   f"{plan.solve_time_s * 1e3:.0f} ms")
         else:
             self.get_logger().warning(f"request '{request_id}': {plan.message}")
 

@@ -90,7 +90,8 @@ def plan_to_msg(plan: Plan, stamp=None, rate_hz: float = TRAJECTORY_RATE_HZ,
     msg.torso_nodes = int(plan.torso_nodes)
     msg.torso_coeffs = [float(x) for x in plan.torso_coeffs]
     for f in ("cost", "cost_continuous", "cost_impulse", "solve_time_s", "build_time_s",
-              "constraint_violation", "max_abs_ankle_torque", "min_normal_force_n", "com_height_range_m"):
+              "constraint_violation", "max_abs_ankle_torque", "min_normal_force_n",
+              "com_height_range_m"):
         setattr(msg, f, _finite(getattr(plan, f)))
     msg.iterations = int(plan.iterations)
     msg.trajectory = joint_trajectory(plan, rate_hz, stamp)
@@ -113,8 +114,8 @@ def failure_msg(spec: GaitSpec | None, request_id: str, message: str, stamp=None
                 setattr(msg, f, getattr(spec, f))
             except (TypeError, ValueError, AssertionError):
                 pass                      # a bad field stays at its default in the echo
-    for f in ("cost", "cost_continuous", "cost_impulse", "constraint_violation", "max_abs_ankle_torque",
-              "min_normal_force_n", "com_height_range_m"):
+    for f in ("cost", "cost_continuous", "cost_impulse", "constraint_violation",
+              "max_abs_ankle_torque", "min_normal_force_n", "com_height_range_m"):
         setattr(msg, f, float("nan"))
     return msg
 
@@ -127,11 +128,13 @@ def plan_from_msg(msg: GaitPlan, model=None) -> Plan:
                 swing=SwingPath.from_params(msg.swing_params) if len(msg.swing_params) else None,
                 torso_coeffs=np.array(msg.torso_coeffs, float), torso_nodes=int(msg.torso_nodes),
                 torso_scheme=msg.torso_scheme, cost=msg.cost, cost_continuous=msg.cost_continuous,
-                cost_impulse=msg.cost_impulse, solve_time_s=msg.solve_time_s, build_time_s=msg.build_time_s,
+                cost_impulse=msg.cost_impulse, solve_time_s=msg.solve_time_s,
+                build_time_s=msg.build_time_s,
                 iterations=msg.iterations, constraint_violation=msg.constraint_violation,
                 impulse_torques=np.array(msg.impulse_torques, float),
                 ground_impulse=np.array(msg.ground_impulse, float),
-                max_abs_ankle_torque=msg.max_abs_ankle_torque, min_normal_force_n=msg.min_normal_force_n,
+                max_abs_ankle_torque=msg.max_abs_ankle_torque,
+                min_normal_force_n=msg.min_normal_force_n,
                 com_height_range_m=msg.com_height_range_m, model=model)
 
 

@@ -42,19 +42,24 @@ def bench_planner(repeats: int = 5, spec: GaitSpec | None = None, out=print) -> 
     col_spec = spec.replace(method="collocation")
     for key, swing in (("collocation", "free"), ("collocation-path", "path")):
         t0 = time.perf_counter()
-        solve = lambda start: plan_collocation(col_spec, start, planner.model, planner.options, swing=swing)
+
+        def solve(start, swing=swing):
+            return plan_collocation(col_spec, start, planner.model, planner.options, swing=swing)
+
         first = solve(fourier)
         cold = [solve(fourier) for _ in range(repeats)]          # from the Fourier plan
         warm = [solve(cold[-1]) for _ in range(repeats)]         # from its own solution
         results[key] = _summary(cold, warm, first.build_time_s, time.perf_counter() - t0)
     out(f"Planner benchmark: default gait (S = {spec.stride_m} m, t_f = {spec.period_s} s, W = "
         f"{spec.impulse_weight}, N = {spec.modes}, torso {spec.torso}); medians of {repeats} runs")
-    out(f"{'method':<15}{'cold ms':>10}{'iters':>7}{'warm ms':>10}{'iters':>7}{'J':>12}{'build s':>9}  ok")
+    out(f"{'method':<15}{'cold ms':>10}{'iters':>7}{'warm ms':>10}{'iters':>7}{'J':>12}"
+        f"{'build s':>9}  ok")
     for method, r in results.items():
         out(f"{method:<15}{r['cold_ms']:>10.1f}{r['cold_iters']:>7.0f}{r['warm_ms']:>10.1f}"
             f"{r['warm_iters']:>7.0f}{r['cost']:>12.6f}{r['build_s']:>9.2f}  {r['success']}")
     sqp = results["fourier-sqp"]
-    out(f"fourier-ipopt / fourier-sqp cold solve time: {results['fourier-ipopt']['cold_ms'] / sqp['cold_ms']:.1f}x")
+    out(f"fourier-ipopt / fourier-sqp cold solve time: "
+        f"{results['fourier-ipopt']['cold_ms'] / sqp['cold_ms']:.1f}x")
     for key, what in (("collocation", "legs and swing foot free"),
                       ("collocation-path", "swing foot on the Fourier plan's path")):
         col = results[key]

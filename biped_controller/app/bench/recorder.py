@@ -60,7 +60,9 @@ def _role_main(argv: Sequence[str]) -> int:
         node.create_subscription(JointState, a.topic, cb, QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.VOLATILE), raw=True)
-        count = lambda: state["n"]
+
+        def count():
+            return state["n"]
     else:
         from biped_controller.nodes.recorder_node import RecorderNode
 
@@ -78,7 +80,8 @@ def _role_main(argv: Sequence[str]) -> int:
                 cid_box["cid"] = t.channel_id
             n = writer.channel_count(cid_box["cid"])
             if n and state["cpu0"] is None:       # first message: sampled by the spin loop
-                state["cpu0"], state["t0"], state["n0"] = time.process_time(), time.perf_counter(), n
+                state["cpu0"], state["t0"], state["n0"] = (time.process_time(),
+                                                           time.perf_counter(), n)
             if n != state["n"]:
                 state["n"] = n
                 state["cpu1"], state["t1"] = time.process_time(), time.perf_counter()
@@ -132,8 +135,8 @@ def _role_main(argv: Sequence[str]) -> int:
 
 # ----------------------------------------------------------------------------- the benchmark
 def _spawn(role: str, count: int, out: str, compression: str, env: dict) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "biped_controller.app.bench.recorder", "--role", role, "--count", str(count),
-           "--out", out, "--compression", compression]
+    cmd = [sys.executable, "-m", "biped_controller.app.bench.recorder", "--role", role,
+           "--count", str(count), "--out", out, "--compression", compression]
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -188,7 +191,8 @@ def run_stage(rate_hz: float, duration_s: float, joints: int = 12, compression: 
         pub = node.create_publisher(JointState, TOPIC, QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.VOLATILE))
-        procs = [_spawn("bare", count, "", compression, env), _spawn("recorder", count, bag, compression, env)]
+        procs = [_spawn("bare", count, "", compression, env),
+                 _spawn("recorder", count, bag, compression, env)]
         t_wait = time.monotonic()
         while pub.get_subscription_count() < 2:
             if time.monotonic() - t_wait > 60 or any(p.poll() is not None for p in procs):
@@ -244,23 +248,26 @@ def _line(s: Dict) -> str:
     ratio = f"{s['cpu_ratio']:.2f}x" if s["cpu_ratio"] else "n/a"
     rec = f"{s['cpu_us_per_msg_recorder']:.1f}" if s["cpu_us_per_msg_recorder"] else "n/a"
     bare = f"{s['cpu_us_per_msg_bare']:.1f}" if s["cpu_us_per_msg_bare"] else "n/a"
-    return (f"{s['target_rate_hz']:8.0f} Hz  {s['rate_msgs_per_s']:8.0f} msg/s  {s['mb_per_s']:6.2f} MB/s  "
+    return (f"{s['target_rate_hz']:8.0f} Hz  {s['rate_msgs_per_s']:8.0f} msg/s  "
+            f"{s['mb_per_s']:6.2f} MB/s  "
             f"loss rec {s['loss_recorder']}/{s['published']} bare {s['loss_bare']}  "
             f"CPU us/msg recorder {rec} bare {bare} ({ratio})")
 
 
 def bench_recorder(rates: Sequence[float] = (1000.0, 2000.0, 4000.0), duration_s: float = 3.0,
                    joints: int = 12, compression: str = "zstd", out_dir: Optional[str] = None,
-                   domain_id: Optional[int] = None, print_fn=print, stop_on_loss: bool = True) -> Dict:
+                   domain_id: Optional[int] = None, print_fn=print,
+                   stop_on_loss: bool = True) -> Dict:
     """Run one stage per rate (ascending); print each and the sustained (highest loss-free) rate.
 
     Returns ``{"stages": [...], "sustained": stage or None}``.
     """
     if isinstance(rates, (int, float)):
         rates = [float(rates)]
-    print_fn(f"bench recorder: {TOPIC} sensor_msgs/JointState ({joints} joints), {duration_s:g} s per "
-             f"rate, compression {compression}; CPU = process time per message (first..last "
-             f"message) of a recorder subprocess and of a bare raw-subscription subprocess, same run")
+    print_fn(f"bench recorder: {TOPIC} sensor_msgs/JointState ({joints} joints), "
+             f"{duration_s:g} s per rate, compression {compression}; CPU = process time per "
+             f"message (first..last message) of a recorder subprocess and of a bare "
+             f"raw-subscription subprocess, same run")
     stages: List[Dict] = []
     sustained = None
     for rate in sorted(float(r) for r in rates):

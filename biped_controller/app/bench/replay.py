@@ -68,8 +68,11 @@ def replay_into_recorder(bag, out_dir, topics: Optional[Sequence[str]] = None, r
         ex.add_node(recorder)
         ex.add_node(player)
         deadline = time.monotonic() + timeout_s
-        full = lambda: all(recorder.message_counts().get(t, 0) >= n
-                           for t, n in player.player.published.items())
+
+        def full():
+            return all(recorder.message_counts().get(t, 0) >= n
+                       for t, n in player.player.published.items())
+
         while time.monotonic() < deadline and not (player.done.is_set() and full()):
             ex.spin_once(timeout_sec=0.02)
         settle = time.monotonic() + 0.2                 # stragglers after the last publish
@@ -86,7 +89,8 @@ def replay_into_recorder(bag, out_dir, topics: Optional[Sequence[str]] = None, r
         rclpy.shutdown(context=ctx)
 
 
-def lateness_ms(original, replayed, run: Dict, topics: Optional[Sequence[str]] = None) -> np.ndarray:
+def lateness_ms(original, replayed, run: Dict,
+                topics: Optional[Sequence[str]] = None) -> np.ndarray:
     """Lateness (ms) of every replayed message against the player's schedule (one loop).
 
     ``original`` / ``replayed``: {topic: [(log_time_ns, payload)]} (:func:`read_by_topic`);
@@ -98,7 +102,9 @@ def lateness_ms(original, replayed, run: Dict, topics: Optional[Sequence[str]] =
     rate = float(run["rate"])
     out = []
     for topic in (topics if topics is not None else sorted(replayed)):
-        for (t_o, _d), (t_r, _d2) in zip(original.get(topic, []), replayed.get(topic, [])):
+        # strict=False: lost messages (reported as "lost") leave the replayed list shorter
+        for (t_o, _d), (t_r, _d2) in zip(original.get(topic, []), replayed.get(topic, []),
+                                         strict=False):
             out.append((t_r - origin - (t_o - t_start) / rate) / 1e6)
     return np.asarray(out, float)
 
@@ -116,8 +122,8 @@ def bench_replay(bag, rate: float = 1.0, repeats: int = 3, domain_id: Optional[i
              f"{len(original)} topics, rate {rate}x): lateness = receive time - due time")
     with tempfile.TemporaryDirectory(prefix="biped-bench-replay-") as tmp:
         for k in range(repeats):
-            run = replay_into_recorder(bag, Path(tmp) / f"run{k}", topics=sorted(original), rate=rate,
-                                       domain_id=domain_id)
+            run = replay_into_recorder(bag, Path(tmp) / f"run{k}", topics=sorted(original),
+                                       rate=rate, domain_id=domain_id)
             replayed = read_by_topic(run["out"])
             lost = {t: len(v) - len(replayed.get(t, [])) for t, v in original.items()
                     if len(replayed.get(t, [])) != len(v)}
@@ -126,7 +132,7 @@ def bench_replay(bag, rate: float = 1.0, repeats: int = 3, domain_id: Optional[i
                    "median_ms": float(np.median(late)), "p99_ms": float(np.percentile(late, 99)),
                    "max_ms": float(late.max())}
             runs.append(fig)
-            print_fn(f"  run {k + 1}: {fig['messages']} messages, lost {sum(lost.values())}; lateness "
-                     f"min {fig['min_ms']:.2f} ms, median {fig['median_ms']:.2f} ms, "
+            print_fn(f"  run {k + 1}: {fig['messages']} messages, lost {sum(lost.values())}; "
+                     f"lateness min {fig['min_ms']:.2f} ms, median {fig['median_ms']:.2f} ms, "
                      f"p99 {fig['p99_ms']:.2f} ms, max {fig['max_ms']:.2f} ms")
     return {"bag": str(bag), "rate": rate, "runs": runs}
