@@ -1,11 +1,42 @@
-"""Shared fixtures: one planner (its solvers are built once per test session), the default
-plan, and a ROS domain of its own per test (localhost discovery, platform notes)."""
-import os
+"""Shared fixtures and helpers of the suite.
 
+- ``planner`` / ``plan``: one planner (its solvers are built once per session) and the default
+  plan.
+- ``domain``: a ROS domain of the test's own, reserved with ``domain_coordinator`` (one
+  allocator for the whole suite). Contexts get it through ``domain_id=``, child processes
+  through ``env=`` (:func:`ros_env`); ``os.environ`` is never changed.
+- ``ros``: a context on that domain with an executor and ``spin_until``.
+- ``rng``: a numpy Generator seeded from the test's own id (the same draws whatever runs first).
+- ``node_executables``: the node executables setup.py installs (NODE_EXECUTABLES, parsed).
+
+The CasADi compile cache of the tests is ``build/casadi-cache`` (unless ``BIPED_CACHE_DIR`` is
+set): it persists across runs, git ignores it, ``make clean`` removes it, and the tests never
+grow the user's own cache.
+"""
+import ast
+import os
+import sys
+import zlib
+from pathlib import Path
+
+import numpy as np
 import pytest
 
-from biped_planner.gait import GaitSpec
-from biped_planner.planner import Planner
+REPO = Path(__file__).resolve().parents[1]
+os.environ.setdefault("BIPED_CACHE_DIR", str(REPO / "build" / "casadi-cache"))
+
+from biped_planner.gait import GaitSpec  # noqa: E402 - after the cache location is set
+from biped_planner.planner import Planner  # noqa: E402
+
+#: What every ROS process of the suite needs besides its domain (platform notes).
+ROS_ENVIRONMENT = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                   "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", "AMENT_PREFIX_PATH": sys.prefix}
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: takes more than ~20 s (a walk, a solver build)")
+    config.addinivalue_line("markers", "bench: the contract of a benchmark command (its figures "
+                                       "are printed, not asserted)")
 
 
 @pytest.fixture(scope="session")
@@ -20,14 +51,79 @@ def plan(planner):
     return p
 
 
-_DOMAIN = [20 + os.getpid() % 60]
+class _Selector:
+    """Hands out domains 1..100 in turn over the session (a test's domain is never the one
+    the previous test used, so nothing left of it can talk to the next)."""
+
+    def __init__(self):
+        self._next = 0
+
+    def __call__(self):
+        self._next = self._next % 100 + 1
+        return self._next
+
+
+_SELECTOR = _Selector()
 
 
 @pytest.fixture
-def domain(monkeypatch):
-    """A fresh ROS_DOMAIN_ID for the test's graph, localhost discovery, UDP only."""
-    _DOMAIN[0] = 20 + (_DOMAIN[0] - 19) % 200
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(_DOMAIN[0]))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    monkeypatch.setenv("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
-    return _DOMAIN[0]
+def domain():
+    """A ROS domain id reserved for this test (domain_coordinator: a port per domain)."""
+    from domain_coordinator import domain_id
+
+    with domain_id(selector=_SELECTOR) as d:
+        yield d
+
+
+def ros_env(domain_id: int) -> dict:
+    """The environment of a child process on ``domain_id``."""
+    return dict(os.environ, **ROS_ENVIRONMENT, ROS_DOMAIN_ID=str(domain_id))
+
+
+class Ros:
+    """A context on the test's domain, an executor and a way to spin until a condition."""
+
+    def __init__(self, context, executor, domain_id):
+        self.context, self.executor, self.domain_id = context, executor, domain_id
+
+    def add(self, *nodes):
+        for node in nodes:
+            self.executor.add_node(node)
+        return nodes[0] if len(nodes) == 1 else nodes
+
+    def spin_until(self, condition, timeout_s: float = 120.0) -> bool:
+        from biped_planner.ros.runtime import spin_until
+
+        return spin_until(self.executor, condition, timeout_s=timeout_s, period_s=0.02)
+
+
+@pytest.fixture
+def ros(domain):
+    """A fresh context on the test's domain; its nodes are destroyed at the end."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    from biped_planner.ros.runtime import ros_context
+
+    with ros_context(domain_id=domain) as context:
+        executor = SingleThreadedExecutor(context=context)
+        yield Ros(context, executor, domain)
+        for node in list(executor.get_nodes()):
+            executor.remove_node(node)
+            node.destroy_node()
+
+
+@pytest.fixture
+def rng(request):
+    """A numpy Generator seeded from the test's id."""
+    return np.random.default_rng(zlib.crc32(request.node.nodeid.encode()))
+
+
+@pytest.fixture(scope="session")
+def node_executables():
+    """Names of setup.py's NODE_EXECUTABLES (parsed, not executed)."""
+    tree = ast.parse((REPO / "setup.py").read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(
+                isinstance(t, ast.Name) and t.id == "NODE_EXECUTABLES" for t in node.targets):
+            return [spec.split("=", 1)[0].strip() for spec in ast.literal_eval(node.value)]
+    raise AssertionError("setup.py defines no NODE_EXECUTABLES list")

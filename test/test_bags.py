@@ -1,7 +1,6 @@
 """Bags: recording a live graph into rosbag2 MCAP, reading it back with independent readers
 (rosbags, the mcap library with CRCs), recovering a truncated or SIGKILLed file, replaying into
 a fresh graph, SIGINT of a recorder process, and the recorder benchmark."""
-import os
 import signal
 import subprocess
 import sys
@@ -13,37 +12,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
-_DOMAIN = [165 + (os.getpid() % 50)]
-ROS_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
-           "AMENT_PREFIX_PATH": sys.prefix}
+from conftest import ros_env
 
 JS_HZ, JS_S = 1000, 1.0           # sensor_msgs/JointState at ~1 kHz for a second
 IMU_EVERY, CONTACT_EVERY = 10, 20  # Imu at 100 Hz (reliable), ContactState at 50 Hz (best effort)
 TOPICS = {"/joint_states": "sensor_msgs/msg/JointState", "/biped/imu": "sensor_msgs/msg/Imu",
-          "/biped/contact": "biped_msgs/msg/ContactState", "/biped/gait_plan": "biped_msgs/msg/GaitPlan",
+          "/biped/contact": "biped_msgs/msg/ContactState",
+          "/biped/gait_plan": "biped_msgs/msg/GaitPlan",
           "/robot_description": "std_msgs/msg/String"}
 
 
-def _next_domain() -> int:
-    _DOMAIN[0] += 1
-    return _DOMAIN[0]
-
-
-@pytest.fixture
-def ros_env(monkeypatch):
-    domain = _next_domain()
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    for k, v in ROS_ENV.items():
-        monkeypatch.setenv(k, v)
-    return domain
-
-
-def _spin_until(ex, cond, timeout):
-    t0 = time.monotonic()
-    while not cond() and time.monotonic() - t0 < timeout:
-        ex.spin_once(timeout_sec=0.02)
-    return cond()
+#: A reliable publisher that keeps every sample of a test until each matched reader has it.
+DEEP = 1000
 
 
 def _gait_plan(k: int):
@@ -52,13 +32,30 @@ def _gait_plan(k: int):
     from trajectory_msgs.msg import JointTrajectoryPoint
 
     plan = GaitPlan(request_id=f"plan-{k}", success=True, message="ok", stride_m=0.2 + 0.01 * k,
-                    period_s=0.6, alpha=[0.1 * k, 0.2, 0.3], beta=[0.5, 0.01], torso_scheme="chebyshev")
-    plan.trajectory.joint_names = ["stance_ankle", "stance_knee", "stance_hip", "swing_hip", "swing_knee"]
+                    period_s=0.6, alpha=[0.1 * k, 0.2, 0.3], beta=[0.5, 0.01],
+                    torso_scheme="chebyshev")
+    plan.trajectory.joint_names = ["stance_ankle", "stance_knee", "stance_hip", "swing_hip",
+                                   "swing_knee"]
     for i in range(40):
         plan.trajectory.points.append(JointTrajectoryPoint(
-            positions=[0.01 * i + k] * 5, velocities=[0.1] * 5, accelerations=[0.0] * 5, effort=[1.0] * 5,
-            time_from_start=Duration(sec=0, nanosec=15_000_000 * i)))
+            positions=[0.01 * i + k] * 5, velocities=[0.1] * 5, accelerations=[0.0] * 5,
+            effort=[1.0] * 5, time_from_start=Duration(sec=0, nanosec=15_000_000 * i)))
     return plan
+
+
+def _rihs01_oracle(type_names):
+    """RIHS01 type hashes computed by rosbags (an independent implementation of REP 2011) from
+    the .msg definitions: Jazzy's own types from its store, biped_msgs from the installed .msg
+    files (not the .json descriptions the writer reads)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for name in type_names:
+        if name.startswith("biped_msgs/"):
+            text = (Path(sys.prefix) / "share" / "biped_msgs" / "msg"
+                    / f"{name.split('/')[-1]}.msg").read_text()
+            store.register(get_types_from_msg(text, name))
+    return {name: store.hash_rihs01(name) for name in type_names}
 
 
 def _read_mcap(path):
@@ -67,7 +64,8 @@ def _read_mcap(path):
 
     with open(path, "rb") as f:
         return [(ch.topic, m.log_time, m.publish_time, m.data)
-                for _s, ch, m in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False)]
+                for _s, ch, m
+                in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False)]
 
 
 @pytest.fixture(scope="module")
@@ -75,6 +73,7 @@ def live_bag(tmp_path_factory):
     """Record a small live graph in-process; returns the bag and what was published."""
     import rclpy
     from biped_msgs.msg import ContactState
+    from domain_coordinator import domain_id
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -83,83 +82,80 @@ def live_bag(tmp_path_factory):
 
     from biped_controller.nodes.recorder_node import RecorderNode
     from biped_planner.model.urdf import biped_urdf
-    from biped_planner.ros.qos import LATCHED, RELIABLE
+    from biped_planner.ros.qos import LATCHED
+    from biped_planner.ros.runtime import ros_context, spin_until
 
     bag = tmp_path_factory.mktemp("live") / "live_bag"
-    domain = _next_domain()
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("ROS_DOMAIN_ID", str(domain))
-        for k, v in ROS_ENV.items():
-            mp.setenv(k, v)
-        ctx = rclpy.Context()
-        rclpy.init(context=ctx, args=[], domain_id=domain)
+    reliable = QoSProfile(depth=DEEP, reliability=ReliabilityPolicy.RELIABLE)
+    with domain_id() as domain, ros_context(domain_id=domain) as ctx:
         published = defaultdict(list)
-        try:
-            graph = rclpy.create_node("graph", context=ctx)
-            desc = graph.create_publisher(String, "/robot_description", LATCHED)
-            plan_pub = graph.create_publisher(type(_gait_plan(0)), "/biped/gait_plan", LATCHED)
-            js_pub = graph.create_publisher(JointState, "/joint_states", RELIABLE)
-            imu_pub = graph.create_publisher(Imu, "/biped/imu", RELIABLE)
-            contact_pub = graph.create_publisher(
-                ContactState, "/biped/contact", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
-            # latched, published BEFORE the recorder exists
-            urdf = biped_urdf()
-            desc.publish(String(data=urdf))
-            published["/robot_description"].append(urdf)
-            plan_pub.publish(_gait_plan(0))
-            published["/biped/gait_plan"].append("plan-0")
+        graph = rclpy.create_node("graph", context=ctx)
+        desc = graph.create_publisher(String, "/robot_description", LATCHED)
+        plan_pub = graph.create_publisher(type(_gait_plan(0)), "/biped/gait_plan", LATCHED)
+        js_pub = graph.create_publisher(JointState, "/joint_states", reliable)
+        imu_pub = graph.create_publisher(Imu, "/biped/imu", reliable)
+        contact_pub = graph.create_publisher(
+            ContactState, "/biped/contact",
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        # latched, published BEFORE the recorder exists
+        urdf = biped_urdf()
+        desc.publish(String(data=urdf))
+        published["/robot_description"].append(urdf)
+        plan_pub.publish(_gait_plan(0))
+        published["/biped/gait_plan"].append("plan-0")
 
-            recorder = RecorderNode(context=ctx, parameter_overrides=[
-                Parameter("output", value=str(bag)), Parameter("chunk_size", value=32 * 1024),
-                Parameter("flush_period_s", value=0.5), Parameter("discovery_period_s", value=0.1)])
-            ex = SingleThreadedExecutor(context=ctx)
-            ex.add_node(recorder)
-            ready = lambda: (set(TOPICS) <= set(recorder.recorded_topics)
-                             and all(p.get_subscription_count() >= 1 for p in (js_pub, imu_pub, contact_pub))
-                             and recorder.message_counts().get("/robot_description") == 1
-                             and recorder.message_counts().get("/biped/gait_plan") == 1)
-            assert _spin_until(ex, ready, 30.0), recorder.message_counts()
-            time.sleep(0.2)
+        recorder = RecorderNode(context=ctx, parameter_overrides=[
+            Parameter("output", value=str(bag)), Parameter("chunk_size", value=32 * 1024),
+            Parameter("flush_period_s", value=0.5), Parameter("discovery_period_s", value=0.1)])
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(recorder)
+        def ready():          # both sides matched (best effort loses what is sent before)
+            return (set(TOPICS) <= set(recorder.recorded_topics)
+                    and all(recorder.publisher_count(t) >= 1 for t in TOPICS)
+                    and all(p.get_subscription_count() >= 1
+                            for p in (js_pub, imu_pub, contact_pub))
+                    and recorder.message_counts().get("/robot_description") == 1
+                    and recorder.message_counts().get("/biped/gait_plan") == 1)
+        assert spin_until(ex, ready, timeout_s=30.0, period_s=0.02), recorder.message_counts()
 
-            def publish_all():
-                n = int(JS_HZ * JS_S)
-                t0 = time.perf_counter()
-                for i in range(n):
-                    while time.perf_counter() < t0 + i / JS_HZ:
-                        time.sleep(0.0002)
-                    js = JointState(name=["left_hip", "left_knee", "right_hip", "right_knee"],
-                                    position=[float(i), 0.1, 0.2, 0.3], velocity=[0.0] * 4, effort=[0.5] * 4)
-                    js.header.stamp.sec, js.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
-                    js.header.frame_id = "base"
-                    js_pub.publish(js)
-                    published["/joint_states"].append(float(i))
-                    if i % IMU_EVERY == 0:
-                        imu = Imu()
-                        imu.header.frame_id = "torso"
-                        imu.linear_acceleration.z = 9.81 + i
-                        imu_pub.publish(imu)
-                        published["/biped/imu"].append(9.81 + i)
-                    if i % CONTACT_EVERY == 0:
-                        contact_pub.publish(ContactState(step_index=i, stance_leg="left"))
-                        published["/biped/contact"].append(i)
-                    if i in (300, 600):
-                        k = len(published["/biped/gait_plan"])
-                        plan_pub.publish(_gait_plan(k))
-                        published["/biped/gait_plan"].append(f"plan-{k}")
+        def publish_all():
+            n = int(JS_HZ * JS_S)
+            t0 = time.perf_counter()
+            for i in range(n):
+                while time.perf_counter() < t0 + i / JS_HZ:
+                    time.sleep(0.0002)
+                js = JointState(name=["left_hip", "left_knee", "right_hip", "right_knee"],
+                                position=[float(i), 0.1, 0.2, 0.3], velocity=[0.0] * 4,
+                                effort=[0.5] * 4)
+                js.header.stamp.sec, js.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
+                js.header.frame_id = "base"
+                js_pub.publish(js)
+                published["/joint_states"].append(float(i))
+                if i % IMU_EVERY == 0:
+                    imu = Imu()
+                    imu.header.frame_id = "torso"
+                    imu.linear_acceleration.z = 9.81 + i
+                    imu_pub.publish(imu)
+                    published["/biped/imu"].append(9.81 + i)
+                if i % CONTACT_EVERY == 0:
+                    contact_pub.publish(ContactState(step_index=i, stance_leg="left"))
+                    published["/biped/contact"].append(i)
+                if i in (300, 600):
+                    k = len(published["/biped/gait_plan"])
+                    plan_pub.publish(_gait_plan(k))
+                    published["/biped/gait_plan"].append(f"plan-{k}")
 
-            th = threading.Thread(target=publish_all)
-            th.start()
-            done = lambda: (not th.is_alive() and all(
-                recorder.message_counts().get(t, 0) >= len(published[t]) for t in TOPICS))
-            _spin_until(ex, done, 30.0)
-            th.join()
-            _spin_until(ex, lambda: False, 0.3)           # nothing more may arrive
-            counts = recorder.message_counts()
-            ex.remove_node(recorder)
-            recorder.destroy_node()
-            graph.destroy_node()
-        finally:
-            rclpy.shutdown(context=ctx)
+        th = threading.Thread(target=publish_all)
+        th.start()
+        def done():
+            return not th.is_alive() and all(
+                recorder.message_counts().get(t, 0) >= len(published[t]) for t in TOPICS)
+        spin_until(ex, done, timeout_s=30.0, period_s=0.02)
+        th.join()
+        counts = recorder.message_counts()
+        ex.remove_node(recorder)
+        recorder.destroy_node()
+        graph.destroy_node()
     return {"bag": bag, "mcap": bag / "live_bag_0.mcap", "published": dict(published),
             "recorder_counts": counts}
 
@@ -190,18 +186,21 @@ def test_rosbags_reads_the_folder_and_the_file_with_zero_loss(live_bag):
         assert plans[2].trajectory.points[39].time_from_start.nanosec == 15_000_000 * 39
         assert list(plans[2].trajectory.points[1].positions) == pytest.approx([2.01] * 5)
 
-    meta = yaml.safe_load((live_bag["bag"] / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    meta = yaml.safe_load((live_bag["bag"] / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     assert meta["relative_file_paths"] == ["live_bag_0.mcap"]
     by_topic = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
     assert by_topic["/joint_states"]["message_count"] == 1000
-    assert by_topic["/robot_description"]["topic_metadata"]["offered_qos_profiles"][0]["durability"] == "transient_local"
-    assert by_topic["/biped/contact"]["topic_metadata"]["offered_qos_profiles"][0]["reliability"] == "best_effort"
-    assert by_topic["/joint_states"]["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
+    assert (by_topic["/robot_description"]["topic_metadata"]["offered_qos_profiles"][0]
+            ["durability"] == "transient_local")
+    assert (by_topic["/biped/contact"]["topic_metadata"]["offered_qos_profiles"][0]
+            ["reliability"] == "best_effort")
+    assert (by_topic["/joint_states"]["topic_metadata"]["type_description_hash"]
+            .startswith("RIHS01_"))
 
 
 def test_mcap_reader_validates_crcs_and_the_summary_agrees(live_bag):
-    import json
 
     from mcap.reader import make_reader
     from mcap.records import Chunk
@@ -233,10 +232,12 @@ def test_mcap_reader_validates_crcs_and_the_summary_agrees(live_bag):
     with open(path, "rb") as f:
         for rec in StreamReader(f, emit_chunks=True, validate_crcs=True).records:
             if isinstance(rec, Chunk):
-                inner = [r for r in breakup_chunk(rec, validate_crc=True) if type(r).__name__ == "Message"]
+                inner = [r for r in breakup_chunk(rec, validate_crc=True)
+                         if type(r).__name__ == "Message"]
                 chunks.append((rec, inner))
     assert len(chunks) == len(summary.chunk_indexes)
-    for ci, (chunk, inner) in zip(sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset), chunks):
+    for ci, (chunk, inner) in zip(sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset),
+                                  chunks, strict=True):
         assert ci.compression == chunk.compression == "zstd"
         assert ci.uncompressed_size == chunk.uncompressed_size
         assert ci.message_start_time == min(m.log_time for m in inner)
@@ -246,16 +247,18 @@ def test_mcap_reader_validates_crcs_and_the_summary_agrees(live_bag):
     # schemas: full definitions with dependencies; channels: cdr + rosbag2's metadata
     sep = "=" * 80
     by_topic = {ch.topic: ch for ch in summary.channels.values()}
+    hashes = _rihs01_oracle(TOPICS.values())
     for topic, msgtype in TOPICS.items():
         ch = by_topic[topic]
         schema = summary.schemas[ch.schema_id]
-        assert ch.message_encoding == "cdr" and schema.encoding == "ros2msg" and schema.name == msgtype
-        pkg, _, name = msgtype.split("/")
-        desc = json.loads((Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.json").read_text())
-        assert ch.metadata["topic_type_hash"] == desc["type_hashes"][0]["hash_string"]
-        assert yaml.safe_load(ch.metadata["offered_qos_profiles"])[0]["reliability"] in ("reliable", "best_effort")
+        assert (ch.message_encoding == "cdr" and schema.encoding == "ros2msg"
+                and schema.name == msgtype)
+        assert ch.metadata["topic_type_hash"] == hashes[msgtype], topic
+        offered = yaml.safe_load(ch.metadata["offered_qos_profiles"])[0]["reliability"]
+        assert offered == ("best_effort" if topic == "/biped/contact" else "reliable"), topic
     js = summary.schemas[by_topic["/joint_states"].schema_id].data.decode()
-    assert f"{sep}\nMSG: std_msgs/msg/Header\n" in js and f"{sep}\nMSG: builtin_interfaces/msg/Time\n" in js
+    assert (f"{sep}\nMSG: std_msgs/msg/Header\n" in js
+            and f"{sep}\nMSG: builtin_interfaces/msg/Time\n" in js)
     plan = summary.schemas[by_topic["/biped/gait_plan"].schema_id].data.decode()
     for dep in ("std_msgs/msg/Header", "trajectory_msgs/msg/JointTrajectory",
                 "trajectory_msgs/msg/JointTrajectoryPoint", "builtin_interfaces/msg/Duration"):
@@ -263,7 +266,8 @@ def test_mcap_reader_validates_crcs_and_the_summary_agrees(live_bag):
     qos = yaml.safe_load(by_topic["/biped/gait_plan"].metadata["offered_qos_profiles"])
     assert qos[0]["durability"] == "transient_local" and qos[0]["reliability"] == "reliable"
     assert len(rosbag2_meta) == 1
-    assert yaml.safe_load(rosbag2_meta[0].metadata["serialized_metadata"])["message_count"] == len(messages)
+    assert (yaml.safe_load(rosbag2_meta[0].metadata["serialized_metadata"])["message_count"]
+            == len(messages))
 
 
 def test_truncated_file_is_reported_and_recover_saves_its_complete_chunks(live_bag, tmp_path):
@@ -288,7 +292,7 @@ def test_truncated_file_is_reported_and_recover_saves_its_complete_chunks(live_b
     in_complete = 0
     with open(live_bag["mcap"], "rb") as f:
         chunks = (r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk))
-        for _ci, chunk in zip(complete, chunks):
+        for _ci, chunk in zip(complete, chunks, strict=False):   # the chunks before the cut
             in_complete += sum(1 for r in breakup_chunk(chunk) if isinstance(r, Message))
     assert len(complete) >= 1 and in_complete > 0
 
@@ -324,7 +328,7 @@ def test_truncated_file_is_reported_and_recover_saves_its_complete_chunks(live_b
 
 
 # ----------------------------------------------------------------------------- replay
-def test_replay_into_a_fresh_graph_reproduces_every_topic(live_bag, ros_env, tmp_path):
+def test_replay_into_a_fresh_graph_reproduces_every_topic(live_bag, domain, tmp_path):
     from rosbags.typesys import Stores, get_typestore
 
     from biped_controller.app.bench.replay import lateness_ms, replay_into_recorder
@@ -335,8 +339,8 @@ def test_replay_into_a_fresh_graph_reproduces_every_topic(live_bag, ros_env, tmp
         if topic in TOPICS:
             expected[topic].append((t, data))
     # another domain: a fresh graph; the player waits until the recorder has subscribed
-    run = replay_into_recorder(live_bag["bag"], tmp_path / "replayed", topics=list(TOPICS), clock=True,
-                               domain_id=ros_env, timeout_s=40.0)
+    run = replay_into_recorder(live_bag["bag"], tmp_path / "replayed", topics=list(TOPICS),
+                               clock=True, domain_id=domain, timeout_s=40.0)
     assert run["error"] is None
     assert run["published"] == {t: len(v) for t, v in expected.items()}
     assert all(run["recorded"][t] == len(v) for t, v in expected.items()), run["recorded"]
@@ -349,13 +353,14 @@ def test_replay_into_a_fresh_graph_reproduces_every_topic(live_bag, ros_env, tmp
         else:
             replayed[topic].append((t, data))
     for topic in TOPICS:
-        assert [d for _t, d in replayed[topic]] == [d for _t, d in expected[topic]], topic  # bytes, order
+        # bytes, order
+        assert [d for _t, d in replayed[topic]] == [d for _t, d in expected[topic]], topic
     # Timing, against the player's own schedule: a message of log time t is due at origin +
     # (t - bag start); lateness = its receive time (the recorder's log time) - that. Stated
-    # tolerance: never early (to 2 ms of clock sampling), median lateness under 10 ms, none later
-    # than 250 ms. Only the lower bound is load-independent (the player sleeps until each due
-    # time); the upper ones leave room for a loaded CI machine, where single messages have been
-    # seen 25 ms late. The figures on a given machine: `biped bench replay BAG`.
+    # tolerance: never early (to 2 ms of clock sampling), median lateness under 10 ms, none
+    # later than 250 ms. Only the lower bound is load-independent (the player sleeps until each
+    # due time); the upper ones leave room for a loaded CI machine, where single messages have
+    # been seen 25 ms late. The figures on a given machine: `biped bench replay BAG`.
     late = np.sort(lateness_ms(expected, replayed, run, TOPICS))
     assert late.size == sum(len(v) for v in expected.values())
     median, worst = float(np.median(late)), float(late[-1])
@@ -374,9 +379,11 @@ def test_replay_into_a_fresh_graph_reproduces_every_topic(live_bag, ros_env, tmp
 def test_player_rate_start_offset_loop_and_clock(live_bag):
     from biped_controller.bags.replay import Player, replay_qos
 
-    msgs = sorted((t, topic) for topic, t, _p, _d in _read_mcap(live_bag["mcap"]) if topic in TOPICS)
+    msgs = sorted((t, topic) for topic, t, _p, _d in _read_mcap(live_bag["mcap"])
+                  if topic in TOPICS)
     offset_s = 0.5
-    player = Player(live_bag["bag"], rate=4.0, start_offset_s=offset_s, topics=list(TOPICS), clock=True)
+    player = Player(live_bag["bag"], rate=4.0, start_offset_s=offset_s, topics=list(TOPICS),
+                    clock=True)
     # the offset counts from the bag's first message (any topic)
     wanted = [(t, topic) for t, topic in msgs if t >= player.bag_start_ns + int(offset_s * 1e9)]
     assert 0 < len(wanted) < len(msgs)
@@ -391,10 +398,12 @@ def test_player_rate_start_offset_loop_and_clock(live_bag):
                now=lambda: virtual[0], sleep=sleep)
     assert [topic for _w, topic in out] == [topic for _t, topic in wanted]
     assert clock == sorted({t for t, _topic in wanted})                # bag times, once each
-    due = [100.0 + (t - player.bag_start_ns - int(offset_s * 1e9)) / 1e9 / 4.0 for t, _topic in wanted]
+    due = [100.0 + (t - player.bag_start_ns - int(offset_s * 1e9)) / 1e9 / 4.0
+           for t, _topic in wanted]
     np.testing.assert_allclose([w for w, _topic in out], due, rtol=0, atol=1e-9)   # 4x faster
     at_s = (wanted[-1][0] - player.bag_start_ns) / 1e9
-    assert player.progress().startswith(f"played {at_s:.1f} s of ") and f"{len(wanted)} messages" in player.progress()
+    assert (player.progress().startswith(f"played {at_s:.1f} s of ")
+            and f"{len(wanted)} messages" in player.progress())
     # loop: plays again until stopped
     looper = Player(live_bag["mcap"], rate=20.0, loop=True, topics=["/biped/gait_plan"])
     seen = []
@@ -408,43 +417,48 @@ def test_player_rate_start_offset_loop_and_clock(live_bag):
     with pytest.raises(ValueError):
         Player(live_bag["bag"], topics=["/not/in/the/bag"])
     # playback QoS from the recorded offers
-    assert replay_qos([{"reliability": "reliable", "durability": "transient_local", "depth": 1}]) == (True, True, 1)
-    assert replay_qos([{"reliability": "best_effort", "durability": "volatile", "depth": 7}], 100) == (False, False, 100)
+    assert (replay_qos([{"reliability": "reliable", "durability": "transient_local", "depth": 1}])
+            == (True, True, 1))
+    assert (replay_qos([{"reliability": "best_effort", "durability": "volatile", "depth": 7}], 100)
+            == (False, False, 100))
     assert replay_qos([{"reliability": "best_effort", "durability": "volatile"},
                        {"reliability": "reliable", "durability": "volatile"}])[:2] == (True, False)
 
 
 # ----------------------------------------------------------------------------- processes
-def test_sigint_and_sigterm_finalise_and_sigkill_is_recoverable(ros_env, tmp_path):
+def test_sigint_and_sigterm_finalise_and_sigkill_is_recoverable(domain, tmp_path):
     import rclpy
     from mcap.reader import make_reader
     from mcap.records import Message
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosbags.highlevel import AnyReader
     from std_msgs.msg import String
 
     from biped_controller.bags.recover import recover, scan
-    from biped_planner.ros.qos import RELIABLE
 
     n_msgs = 300
     procs = {}
     for name in ("interrupted", "terminated", "killed"):
         procs[name] = subprocess.Popen(
             [sys.executable, "-m", "biped_controller.nodes.recorder_node", "--ros-args",
-             "-p", f"output:={tmp_path / name}", "-p", "topics:=[/chatter]", "-p", "flush_period_s:=0.2",
+             "-p", f"output:={tmp_path / name}", "-p", "topics:=[/chatter]",
+             "-p", "flush_period_s:=0.2",
              "-p", "chunk_size:=4096", "-p", "discovery_period_s:=0.1",
              "-p", f"compression:={'lz4' if name == 'terminated' else 'zstd'}"],
-            env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            env=ros_env(domain), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=[], domain_id=ros_env)
+    rclpy.init(context=ctx, args=[], domain_id=domain)
     try:
         node = rclpy.create_node("chatter", context=ctx)
-        pub = node.create_publisher(String, "/chatter", RELIABLE)
+        # deep enough to keep every message until each recorder has it (a reader that matched
+        # a moment after the writer did gets them resent)
+        pub = node.create_publisher(String, "/chatter", QoSProfile(
+            depth=DEEP, reliability=ReliabilityPolicy.RELIABLE))
         t0 = time.monotonic()
         while pub.get_subscription_count() < 3 and time.monotonic() - t0 < 40:
             assert all(p.poll() is None for p in procs.values())
             time.sleep(0.05)
         assert pub.get_subscription_count() == 3
-        time.sleep(0.3)
         for i in range(n_msgs):
             pub.publish(String(data=f"hello {i}"))
             time.sleep(0.002)
@@ -478,13 +492,14 @@ def test_sigint_and_sigterm_finalise_and_sigkill_is_recoverable(ros_env, tmp_pat
         with open(finished / f"{name}_0.mcap", "rb") as f:
             summary = make_reader(f, validate_crcs=True).get_summary()
         assert summary is not None, name                                # finalised
-        assert {ci.compression for ci in summary.chunk_indexes} == {"lz4" if name == "terminated" else "zstd"}
+        assert ({ci.compression for ci in summary.chunk_indexes}
+                == {"lz4" if name == "terminated" else "zstd"})
         topic_ids = {ch.topic: cid for cid, ch in summary.channels.items()}
         assert summary.statistics.channel_message_counts[topic_ids["/chatter"]] == n_msgs
         assert (finished / "metadata.yaml").exists()
         with AnyReader([finished]) as reader:
-            assert [reader.deserialize(raw, c.msgtype).data for c, _t, raw in reader.messages()] == \
-                [f"hello {i}" for i in range(n_msgs)]
+            assert [reader.deserialize(raw, c.msgtype).data
+                    for c, _t, raw in reader.messages()] == [f"hello {i}" for i in range(n_msgs)]
 
     killed = tmp_path / "killed"
     assert not (killed / "metadata.yaml").exists()
@@ -495,18 +510,20 @@ def test_sigint_and_sigterm_finalise_and_sigkill_is_recoverable(ros_env, tmp_pat
             unfinished = True
     assert unfinished
     result = recover(killed)
-    assert result.topics == {"/chatter": n_msgs} and result.saved_messages == n_msgs   # all flushed
+    # all flushed
+    assert result.topics == {"/chatter": n_msgs} and result.saved_messages == n_msgs
     with AnyReader([killed]) as reader:
         assert sum(1 for _ in reader.messages()) == n_msgs
 
 
-def test_bench_recorder_prints_its_figures_and_loses_nothing_at_1khz(ros_env, capsys):
+@pytest.mark.bench
+def test_bench_recorder_prints_its_figures_and_loses_nothing_at_1khz(domain, capsys):
     """The command's contract: rate, MB/s, CPU per message of recorder and bare subscription,
     zero loss (counted in the bag). How fast it is (1.07x bare here, goal 1.5x) is the
     benchmark's figure in the README, not a threshold for a test on a shared machine."""
     from biped_controller.app.bench.recorder import bench_recorder
 
-    res = bench_recorder(rates=[1000.0], duration_s=2.0, domain_id=ros_env)
+    res = bench_recorder(rates=[1000.0], duration_s=2.0, domain_id=domain)
     out = capsys.readouterr().out
     with capsys.disabled():
         sys.stdout.write("\n" + out)
@@ -515,11 +532,12 @@ def test_bench_recorder_prints_its_figures_and_loses_nothing_at_1khz(ros_env, ca
     assert stage is not None and stage["loss_recorder"] == 0 and stage["recorded"] == 2000
     assert stage["rate_msgs_per_s"] > 0 and stage["mb_per_s"] > 0
     assert stage["cpu_us_per_msg_bare"] > 0 and stage["cpu_us_per_msg_recorder"] > 0
-    assert stage["cpu_ratio"] == pytest.approx(stage["cpu_us_per_msg_recorder"] / stage["cpu_us_per_msg_bare"])
+    assert stage["cpu_ratio"] == pytest.approx(stage["cpu_us_per_msg_recorder"]
+                                               / stage["cpu_us_per_msg_bare"])
     assert f"{stage['cpu_ratio']:.2f}x" in out                 # printed beside the two figures
 
 
-def test_recorder_process_protocol_and_the_parent_going_away(ros_env, tmp_path):
+def test_recorder_process_protocol_and_the_parent_going_away(domain, tmp_path):
     """The demo's recorder child: it waits for matching, reports counts, finishes its bag on
     stop, when its parent goes away (end of stdin) and on SIGINT (the demo's error path)."""
     import rclpy
@@ -530,9 +548,9 @@ def test_recorder_process_protocol_and_the_parent_going_away(ros_env, tmp_path):
     from biped_planner.ros.qos import RELIABLE
 
     names = ("first", "orphan", "interrupted")
-    children = {name: RecorderProcess(str(tmp_path / name)) for name in names}
+    children = {name: RecorderProcess(str(tmp_path / name), env=ros_env(domain)) for name in names}
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=[], domain_id=ros_env)
+    rclpy.init(context=ctx, args=[], domain_id=domain)
     try:
         node = rclpy.create_node("talker", context=ctx)
         pub = node.create_publisher(String, "/talk", RELIABLE)
@@ -562,32 +580,35 @@ def test_recorder_process_protocol_and_the_parent_going_away(ros_env, tmp_path):
         assert summary.statistics.channel_message_counts[talk[0]] == 200, name
 
 
-def test_a_bag_folder_in_use_is_a_clear_error_not_a_traceback(ros_env, tmp_path):
+def test_a_bag_folder_in_use_is_a_clear_error_not_a_traceback(domain, tmp_path):
     from biped_controller.app.recorder_process import RecorderProcess
 
     used = tmp_path / "used"
     used.mkdir()
     (used / "keep.txt").write_text("not a bag")
-    child = RecorderProcess(str(used))
+    child = RecorderProcess(str(used), env=ros_env(domain))
     with pytest.raises(ValueError, match="exists and is not empty"):
         child.wait_ready()
     assert child.process.returncode == 2
-    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "demo", "--steps", "1", "--bag", str(used)],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "demo", "--steps", "1",
+                        "--bag", str(used)], capture_output=True, text=True, timeout=120,
+                       env=ros_env(domain))
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert "bag folder exists and is not empty" in r.stderr
     assert (used / "keep.txt").read_text() == "not a bag"                 # nothing lost
 
 
-def test_bench_replay_prints_lateness_and_loss(live_bag, ros_env):
+@pytest.mark.bench
+def test_bench_replay_prints_lateness_and_loss(live_bag, domain):
     from biped_controller.app.bench.replay import UNCOMPARABLE, bench_replay
 
     lines = []
-    r = bench_replay(live_bag["bag"], repeats=1, domain_id=ros_env, print_fn=lines.append)
+    r = bench_replay(live_bag["bag"], repeats=1, domain_id=domain, print_fn=lines.append)
     run = r["runs"][0]
     expected = sum(n for t, n in live_bag["recorder_counts"].items() if t not in UNCOMPARABLE)
     assert run["lost"] == {} and run["messages"] == expected
-    assert run["min_ms"] > -2.0 and run["min_ms"] <= run["median_ms"] <= run["p99_ms"] <= run["max_ms"]
+    assert (run["min_ms"] > -2.0
+            and run["min_ms"] <= run["median_ms"] <= run["p99_ms"] <= run["max_ms"])
     assert f"median {run['median_ms']:.2f} ms" in lines[-1] and "lost 0" in lines[-1]
 
 
@@ -596,8 +617,8 @@ def test_bench_replay_prints_lateness_and_loss(live_bag, ros_env):
                                   ["bench", "replay", "--bag", "{missing}"]])
 def test_bag_commands_on_a_missing_bag_say_so_in_one_line(argv, tmp_path):
     args = [a.format(missing=tmp_path / "no_such_bag", tmp=tmp_path) for a in argv]
-    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", *args], capture_output=True,
-                       text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", *args],
+                       capture_output=True, text=True, timeout=120)
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and "no_such_bag" in r.stderr, r.stderr
     assert len([line for line in r.stderr.splitlines() if "error" in line]) == 1

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from biped_controller.app.closed_loop import run_loop, step_map_eigenvalue
+from biped_controller.app.demo import mass_factors_for
 from biped_controller.control.config import ControllerConfig
 from biped_controller.sim.plant import PlantConfig
 from biped_planner.gait import GaitSpec
@@ -13,19 +14,20 @@ def test_nominal_walk_and_stable_step_map(plan):
     assert not r.fell and r.steps == 100, r.fall_reason
     rms = np.degrees(r.rms_error_rad)
     print("RMS output error (deg):", rms)
-    assert np.all(rms < 0.1)
+    assert np.all(rms < 0.016)                   # measured 0.0038-0.0054 deg (2026-12-15)
     lam, eig = step_map_eigenvalue(plan)
     print("dominant |eigenvalue| of the step-to-step map:", lam)
-    assert lam < 1.0
+    assert lam < 1.0                             # stable; measured 0.41
 
 
 def test_time_indexed_pd_baseline_falls(plan):
     r = run_loop(plan, 20, controller_config=ControllerConfig(mode="time-pd"))
-    assert r.fell and r.steps < 20
+    assert r.fell and r.steps <= 6, (r.steps, r.fall_reason)   # measured: falls in step 2
 
 
 @pytest.mark.parametrize("factors", [(1.1,) * 5, (0.9,) * 5] + [
-    tuple(np.random.default_rng(k).uniform(0.9, 1.1, 5)) for k in range(5)])
+    mass_factors_for(seed=k) for k in range(5)],
+    ids=["x1.1", "x0.9"] + [f"seed{k}" for k in range(5)])
 def test_model_mismatch_walks_20_steps(plan, factors):
     r = run_loop(plan, 20, PlantConfig(mass_factors=factors, inertia_factors=factors))
     assert not r.fell and r.steps == 20, (factors, r.fall_reason)
@@ -40,29 +42,32 @@ def test_push_at_mid_step_then_ten_more_steps(plan, impulse_ns):
 
 
 def test_new_plan_is_taken_at_a_step_boundary(planner, plan):
-    longer = planner.plan(GaitSpec(stride_m=0.24))
+    longer = planner.plan(GaitSpec(stride_m=1.2 * plan.spec.stride_m))
     assert longer.success, longer.message
     r = run_loop(plan, 18, new_plan=(5, longer))
     assert not r.fell and r.steps == 18, r.fall_reason
     strides = np.diff(r.footholds_m)
-    np.testing.assert_allclose(strides[:4], 0.2, atol=0.01)
-    np.testing.assert_allclose(strides[-10:], 0.24, atol=0.01)
-    assert np.all(np.abs(r.errors).max(axis=1) < 0.2)      # nothing jumps at the switch of plans
+    # the walked strides are the planned ones (measured within 1.8e-7 m and 4.1e-7 m)
+    np.testing.assert_allclose(strides[:4], plan.spec.stride_m, atol=1.5e-6)
+    np.testing.assert_allclose(strides[-10:], longer.spec.stride_m, atol=1.5e-6)
+    # nothing jumps at the switch of plans: measured max |output error| 1.3e-3 rad
+    assert np.all(np.abs(r.errors).max(axis=1) < 4e-3)
 
 
-def test_phase_reference_reproduces_the_exact_plan(plan):
+def test_phase_reference_reproduces_the_exact_plan(plan, rng):
     """The reference h(s) is the plan itself re-expressed in the phase: compared with the exact
     evaluator at random times (not at its interpolation points) to 1e-7 rad."""
     from biped_controller.control.reference import PhaseReference
 
     ref = PhaseReference(plan)
-    t = np.random.default_rng(5).uniform(0.0, plan.period_s, 200)
+    t = rng.uniform(0.0, plan.period_s, 200)
     ev = plan.evaluate(t)
     s = (ev["com"][:, 0] - ref.com_x0) / (ref.com_x1 - ref.com_x0)
     h, h1, _ = ref.evaluate(s)
     assert np.max(np.abs(h.T - ev["q"][:, 1:5])) < 1e-7
     # and its phase derivative times the measured phase rate gives the plan's joint rates
     model = plan.evaluator().model
-    sdot = np.array([float(np.asarray(model.com_velocity(q, qd))[0, 0]) for q, qd in zip(ev["q"], ev["qd"])])
+    sdot = np.array([float(np.asarray(model.com_velocity(q, qd))[0, 0])
+                     for q, qd in zip(ev["q"], ev["qd"], strict=True)])
     sdot /= ref.com_x1 - ref.com_x0
     assert np.max(np.abs((h1 * sdot).T - ev["qd"][:, 1:5])) < 1e-5

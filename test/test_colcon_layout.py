@@ -2,7 +2,6 @@
 against the venv prefix, in a temporary copy, and installs the ROS layout: ament index
 entries for both packages and every node of setup.py's NODE_EXECUTABLES in
 lib/biped_locomotion/."""
-import ast
 import os
 import shutil
 import subprocess
@@ -16,18 +15,6 @@ REPO = Path(__file__).resolve().parents[1]
 VENV = Path(os.environ.get("VIRTUAL_ENV") or sys.prefix)
 PY_DIR = f"python{sys.version_info.major}.{sys.version_info.minor}"
 COLCON_TIMEOUT_S = 300
-
-
-def node_executables(setup_py=REPO / "setup.py"):
-    """Executable names in setup.py's NODE_EXECUTABLES list (parsed, not executed)."""
-    tree = ast.parse(Path(setup_py).read_text(), filename=str(setup_py))
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and any(
-            isinstance(t, ast.Name) and t.id == "NODE_EXECUTABLES" for t in node.targets
-        ):
-            specs = ast.literal_eval(node.value)
-            return [spec.split("=", 1)[0].strip() for spec in specs]
-    raise AssertionError("setup.py defines no NODE_EXECUTABLES list")
 
 
 def _colcon():
@@ -100,10 +87,10 @@ def test_colcon_installs_ament_index_entries(colcon_install):
         assert (prefix / "share" / package / "package.xml").is_file()
 
 
-def test_colcon_installs_node_executables(colcon_install):
+def test_colcon_installs_node_executables(colcon_install, node_executables):
     install, _ = colcon_install
     lib = _prefix(install, "biped_locomotion") / "lib" / "biped_locomotion"
-    names = node_executables()
+    names = node_executables
     assert names, "NODE_EXECUTABLES is empty"
     for name in names:
         exe = lib / name

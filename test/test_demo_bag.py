@@ -3,17 +3,21 @@ import os
 from pathlib import Path
 
 import pytest
+from conftest import ros_env
 
 from biped_controller.app.demo import DemoConfig, run_demo
 
 
 @pytest.fixture(scope="module")
 def demo_run(tmp_path_factory):
-    os.environ["ROS_DOMAIN_ID"] = str(160 + os.getpid() % 40)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+    """A 4-step demo recorded to a bag (the recorder in its child process), on a domain
+    reserved for the module."""
+    from domain_coordinator import domain_id
+
     bag = tmp_path_factory.mktemp("runs") / "demo_bag"
-    r = run_demo(DemoConfig(steps=4, eigenvalue=False, bag_dir=str(bag)), progress=lambda line: None)
+    with domain_id() as domain:
+        r = run_demo(DemoConfig(steps=4, eigenvalue=False, bag_dir=str(bag), domain_id=domain),
+                     progress=lambda line: None)
     assert r["steps_walked"] == 4 and not r["fell"]
     return r
 
@@ -56,7 +60,8 @@ def test_biped_analyze_command_on_the_demo_bag(demo_run, tmp_path):
     import sys
 
     out = tmp_path / "analysis"
-    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "analyze", demo_run["bag"], "--out", str(out)],
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "analyze",
+                        demo_run["bag"], "--out", str(out)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     report = json.loads((out / "report.json").read_text())
@@ -66,9 +71,11 @@ def test_biped_analyze_command_on_the_demo_bag(demo_run, tmp_path):
 
 def test_biped_bag_recover_on_a_truncated_demo_bag(demo_run, tmp_path):
     import shutil
+    import struct
     import subprocess
     import sys
 
+    from mcap.exceptions import McapError
     from mcap.reader import make_reader
     from rosbags.highlevel import AnyReader
 
@@ -77,9 +84,13 @@ def test_biped_bag_recover_on_a_truncated_demo_bag(demo_run, tmp_path):
     mcap_file = next(bag.glob("*.mcap"))
     mcap_file.write_bytes(mcap_file.read_bytes()[: mcap_file.stat().st_size * 2 // 3])
     with open(mcap_file, "rb") as fh:                           # truncated: no summary to trust
-        with pytest.raises(Exception):
+        # the reader's own errors (EndOfFile / RecordLengthLimitExceeded: McapError), or, when
+        # the cut leaves a tail that parses as a short record, its parsers' struct.error /
+        # UnicodeDecodeError
+        with pytest.raises((McapError, struct.error, UnicodeDecodeError)):
             list(make_reader(fh, validate_crcs=True).iter_messages())
-    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "bag", "recover", str(bag)],
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "bag", "recover",
+                        str(bag)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     saved = int(r.stdout.split("recovered ")[1].split()[0])
@@ -89,7 +100,8 @@ def test_biped_bag_recover_on_a_truncated_demo_bag(demo_run, tmp_path):
         assert sum(1 for _ in reader.messages()) == saved
 
 
-def test_ctrl_c_mid_walk_finishes_the_bag(tmp_path):
+@pytest.mark.slow
+def test_ctrl_c_mid_walk_finishes_the_bag(tmp_path, domain):
     """Ctrl-C in a terminal (SIGINT to the whole process group: the demo and its recorder child)
     mid-walk: exit 130, what was walked reported, the bag finished, no process left."""
     import signal
@@ -99,9 +111,10 @@ def test_ctrl_c_mid_walk_finishes_the_bag(tmp_path):
     from mcap.reader import make_reader
 
     bag = tmp_path / "interrupted"
-    p = subprocess.Popen([sys.executable, "-m", "biped_controller.app.cli", "demo", "--steps", "20", "--bag", str(bag)],
-                         stdout=subprocess.PIPE, stderr=open(tmp_path / "stderr.txt", "w"), text=True,
-                         start_new_session=True)
+    p = subprocess.Popen([sys.executable, "-m", "biped_controller.app.cli", "demo", "--steps", "20",
+                          "--bag", str(bag)],
+                         stdout=subprocess.PIPE, stderr=open(tmp_path / "stderr.txt", "w"),
+                         text=True, start_new_session=True, env=ros_env(domain))
     out = []
     try:
         for line in p.stdout:

@@ -1,7 +1,6 @@
 """launch/walk.launch.py, checked without the launch package (not installable here): stand-ins
 for the launch API record what the file builds; then every executable must be one the package
 installs, and every parameter one its node declares, with a value of the declared type."""
-import ast
 import importlib.util
 import sys
 import types
@@ -54,16 +53,8 @@ def _resolve(value, defaults):
     return value
 
 
-def _installed_executables():
-    tree = ast.parse((ROOT / "setup.py").read_text())
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "NODE_EXECUTABLES":
-            return {entry.split("=")[0].strip() for entry in ast.literal_eval(node.value)}
-    raise AssertionError("NODE_EXECUTABLES not found in setup.py")
-
-
-def test_launch_file_starts_installed_nodes_with_declared_parameters(monkeypatch, tmp_path, domain):
-    import rclpy
+def test_launch_file_starts_installed_nodes_with_declared_parameters(monkeypatch, tmp_path, ros,
+                                                                     node_executables):
     from rclpy.parameter import Parameter
 
     from biped_controller.nodes.controller_node import ControllerNode
@@ -76,34 +67,30 @@ def test_launch_file_starts_installed_nodes_with_declared_parameters(monkeypatch
     defaults = {e.args[0]: e.kwargs["default_value"] for e in entities
                 if type(e).__name__ == "DeclareLaunchArgument"}
     nodes = [e for e in entities if type(e).__name__ == "Node"]
-    assert {n.kwargs["executable"] for n in nodes} == {"planner_node", "controller_node", "plant_node",
-                                                      "recorder_node"}
-    assert {n.kwargs["executable"] for n in nodes} <= _installed_executables()
+    assert {n.kwargs["executable"] for n in nodes} == {"planner_node", "controller_node",
+                                                      "plant_node", "recorder_node"}
+    assert {n.kwargs["executable"] for n in nodes} <= set(node_executables)
     assert all(n.kwargs["package"] == "biped_locomotion" for n in nodes)
     recorder = next(n for n in nodes if n.kwargs["executable"] == "recorder_node")
     cond = recorder.kwargs["condition"]
     assert type(cond).__name__ == "IfCondition" and cond.args[0].args[0] == "record"
     assert defaults["record"] == "true"                            # every topic recorded by default
 
-    classes = {"planner_node": PlannerNode, "controller_node": ControllerNode, "plant_node": PlantNode,
-               "recorder_node": RecorderNode}
-    monkeypatch.chdir(tmp_path)                                    # the recorder's default bag folder
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=[])
-    try:
-        for n in nodes:
-            params = {k: _resolve(v, defaults) for d in n.kwargs.get("parameters", []) for k, v in d.items()}
-            overrides = [Parameter(k, value=v) for k, v in params.items()]
-            if n.kwargs["executable"] == "planner_node":
-                overrides.append(Parameter("plan_at_startup", value=False))   # no solve in this test
-            node = classes[n.kwargs["executable"]](context=ctx, parameter_overrides=overrides)
-            try:
-                for k, v in params.items():
-                    assert node.has_parameter(k), f"{n.kwargs['executable']}: {k} is not declared"
-                    got = node.get_parameter(k).value
-                    assert (list(got) if isinstance(v, list) else got) == pytest.approx(v) \
-                        if not isinstance(v, str) else got == v, (k, got, v)
-            finally:
-                node.destroy_node()
-    finally:
-        rclpy.shutdown(context=ctx)
+    classes = {"planner_node": PlannerNode, "controller_node": ControllerNode,
+               "plant_node": PlantNode, "recorder_node": RecorderNode}
+    monkeypatch.chdir(tmp_path)                                    # the recorder's default bags
+    for n in nodes:
+        params = {k: _resolve(v, defaults)
+                  for d in n.kwargs.get("parameters", []) for k, v in d.items()}
+        overrides = [Parameter(k, value=v) for k, v in params.items()]
+        if n.kwargs["executable"] == "planner_node":
+            overrides.append(Parameter("plan_at_startup", value=False))   # no solve in this test
+        node = classes[n.kwargs["executable"]](context=ros.context, parameter_overrides=overrides)
+        try:
+            for k, v in params.items():
+                assert node.has_parameter(k), f"{n.kwargs['executable']}: {k} is not declared"
+                got = node.get_parameter(k).value
+                assert (list(got) if isinstance(v, list) else got) == pytest.approx(v) \
+                    if not isinstance(v, str) else got == v, (k, got, v)
+        finally:
+            node.destroy_node()

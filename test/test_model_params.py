@@ -36,7 +36,8 @@ def test_override_file_changes_the_model(tmp_path):
     (lambda t: t["links"]["shank"].pop("inertia_kgm2"), "links.shank.inertia_kgm2"),
     (lambda t: t["links"].pop("torso"), "links.torso"),
     (lambda t: t.pop("gravity_mps2"), "gravity_mps2"),
-    (lambda t: t["actuators"]["r_over_kt2"].__setitem__("swing_knee", "one"), "actuators.r_over_kt2.swing_knee"),
+    (lambda t: t["actuators"]["r_over_kt2"].__setitem__("swing_knee", "one"),
+     "actuators.r_over_kt2.swing_knee"),
     (lambda t: t["limits"].__setitem__("effort_nm", float("nan")), "limits.effort_nm"),
     (lambda t: t.__setitem__("colour", "red"), "colour"),
 ])

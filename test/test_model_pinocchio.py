@@ -12,8 +12,6 @@ from biped_planner.model.urdf import (
     shipped_urdf_path,
 )
 
-RNG = np.random.default_rng(20261213)
-
 
 @pytest.fixture(scope="module")
 def pin_model():
@@ -33,8 +31,9 @@ def pin_model_ext():
     return model
 
 
-def random_state(scale_q=1.2, scale_v=3.0):
-    return RNG.uniform(-scale_q, scale_q, 5), RNG.uniform(-scale_v, scale_v, 5), RNG.uniform(-20, 20, 5)
+def random_state(rng, scale_q=1.2, scale_v=3.0):
+    return (rng.uniform(-scale_q, scale_q, 5), rng.uniform(-scale_v, scale_v, 5),
+            rng.uniform(-20, 20, 5))
 
 
 def test_shipped_urdfs_are_generated_from_the_parameters():
@@ -47,59 +46,61 @@ def test_urdf_joint_names_and_order(pin_model):
     assert pin_model.nq == 5
 
 
-def test_mass_matrix_matches_crba(pin_model):
+def test_mass_matrix_matches_crba(pin_model, rng):
     model, data = pin_model, pin_model.createData()
     m = default_model()
     for _ in range(50):
-        q, _, _ = random_state()
+        q, _, _ = random_state(rng)
         M_pin = pin.crba(model, data, q)
         M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
         np.testing.assert_allclose(np.asarray(m.mass_matrix(q)), M_pin, atol=1e-9, rtol=0)
 
 
-def test_inverse_dynamics_matches_rnea(pin_model):
+def test_inverse_dynamics_matches_rnea(pin_model, rng):
     model, data = pin_model, pin_model.createData()
     m = default_model()
     for _ in range(50):
-        q, qd, qdd = random_state()
+        q, qd, qdd = random_state(rng)
         tau_pin = pin.rnea(model, data, q, qd, qdd)
         np.testing.assert_allclose(np.asarray(m.inverse_dynamics(q, qd, qdd)).ravel(), tau_pin,
                                    atol=1e-9, rtol=0)
 
 
-def test_forward_dynamics_matches_aba_with_passive_ankle(pin_model):
+def test_forward_dynamics_matches_aba_with_passive_ankle(pin_model, rng):
     model, data = pin_model, pin_model.createData()
     m = default_model()
     for _ in range(20):
-        q, qd, _ = random_state()
-        u = RNG.uniform(-10, 10, 4)
+        q, qd, _ = random_state(rng)
+        u = rng.uniform(-10, 10, 4)
         qdd_pin = pin.aba(model, data, q, qd, np.concatenate([[0.0], u]))
-        np.testing.assert_allclose(np.asarray(m.forward_dynamics(q, qd, u)).ravel(), qdd_pin, atol=1e-8)
+        np.testing.assert_allclose(np.asarray(m.forward_dynamics(q, qd, u)).ravel(), qdd_pin,
+                                   atol=1e-8)
 
 
-def test_extended_mass_matrix_and_swing_foot_jacobian(pin_model_ext):
+def test_extended_mass_matrix_and_swing_foot_jacobian(pin_model_ext, rng):
     model, data = pin_model_ext, pin_model_ext.createData()
     m = default_model()
     foot = model.getFrameId("swing_foot")
     for _ in range(20):
-        q, _, _ = random_state()
-        qe = np.concatenate([RNG.uniform(-1, 1, 2), q])
+        q, _, _ = random_state(rng)
+        qe = np.concatenate([rng.uniform(-1, 1, 2), q])
         M_pin = pin.crba(model, data, qe)
         M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
         np.testing.assert_allclose(np.asarray(m.mass_matrix_ext(qe)), M_pin, atol=1e-9)
         pin.computeJointJacobians(model, data, qe)
         pin.framesForwardKinematics(model, data, qe)
         J = pin.getFrameJacobian(model, data, foot, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        np.testing.assert_allclose(np.asarray(m.swing_foot_jacobian_ext(qe)), J[[0, 2], :], atol=1e-12)
+        np.testing.assert_allclose(np.asarray(m.swing_foot_jacobian_ext(qe)), J[[0, 2], :],
+                                   atol=1e-12)
         np.testing.assert_allclose(np.asarray(m.points_ext(qe))[:, 5],
                                    data.oMf[foot].translation[[0, 2]], atol=1e-12)
 
 
-def test_centre_of_mass_and_energy_match_pinocchio(pin_model):
+def test_centre_of_mass_and_energy_match_pinocchio(pin_model, rng):
     model, data = pin_model, pin_model.createData()
     m = default_model()
     for _ in range(20):
-        q, qd, _ = random_state()
+        q, qd, _ = random_state(rng)
         com = pin.centerOfMass(model, data, q, qd)
         np.testing.assert_allclose(np.asarray(m.com(q)).ravel(), com[[0, 2]], atol=1e-12)
         kinetic = pin.computeKineticEnergy(model, data, q, qd)
@@ -109,7 +110,7 @@ def test_centre_of_mass_and_energy_match_pinocchio(pin_model):
         assert pe == pytest.approx(potential, abs=1e-10)
 
 
-def test_heel_strike_map_matches_pinocchio_impulse_dynamics(pin_model_ext):
+def test_heel_strike_map_matches_pinocchio_impulse_dynamics(pin_model_ext, rng):
     """The impact map (plastic strike of the swing foot, the old stance foot free, joint
     impulses du) against pinocchio.impulseDynamics on the extended model: the post-impact
     velocities and the ground impulse; and the double impact (the old stance foot also stopped
@@ -120,13 +121,14 @@ def test_heel_strike_map_matches_pinocchio_impulse_dynamics(pin_model_ext):
     B = np.zeros((7, 4))
     B[3:7, :] = np.eye(4)                      # du acts on knee, hip, swing hip, swing knee
     for k in range(20):
-        q, qd, _ = random_state()
-        du = np.zeros(4) if k < 10 else RNG.uniform(-2.0, 2.0, 4)
+        q, qd, _ = random_state(rng)
+        du = np.zeros(4) if k < 10 else rng.uniform(-2.0, 2.0, 4)
         qe = np.concatenate([[0.0, 0.0], q])
         ve = np.concatenate([[0.0, 0.0], qd])    # the stance foot pinned before the strike
         pin.computeJointJacobians(model, data, qe)
         pin.framesForwardKinematics(model, data, qe)
-        J = pin.getFrameJacobian(model, data, foot, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[[0, 2], :]
+        J = pin.getFrameJacobian(model, data, foot,
+                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[[0, 2], :]
         M = pin.crba(model, data, qe)
         M = np.triu(M) + np.triu(M, 1).T
         v_before = ve + np.linalg.solve(M, B @ du)
@@ -135,7 +137,7 @@ def test_heel_strike_map_matches_pinocchio_impulse_dynamics(pin_model_ext):
         assert np.linalg.norm(data.impulse_c) > 1e-3 and np.linalg.norm(v_after - v_before) > 1e-3
         np.testing.assert_allclose(ours.qde_plus, v_after, atol=1e-9)
         np.testing.assert_allclose(ours.ground_impulse, data.impulse_c, atol=1e-9)
-        np.testing.assert_allclose(J @ v_after, 0.0, atol=1e-9)          # the new stance foot at rest
+        np.testing.assert_allclose(J @ v_after, 0.0, atol=1e-9)      # the new stance foot at rest
         # double impact: the old stance foot (the base point) also takes a normal impulse
         J2 = np.vstack([J, np.eye(7)[1]])
         v2 = pin.impulseDynamics(model, data, qe, v_before, J2, 0.0, 0.0).copy()
@@ -145,30 +147,32 @@ def test_heel_strike_map_matches_pinocchio_impulse_dynamics(pin_model_ext):
         np.testing.assert_allclose(np.concatenate([lam2, normal2]), data.impulse_c, atol=1e-9)
 
 
-def test_ground_reaction_matches_the_base_forces_of_pinocchio_rnea(pin_model_ext):
+def test_ground_reaction_matches_the_base_forces_of_pinocchio_rnea(pin_model_ext, rng):
     """The force of the ground on the stance foot (the contact and friction checks of the
     planner and the plant) is what the extended model's base joints must exert with the
     foot held still: rows x, z of Pinocchio's RNEA with zero base velocity and acceleration."""
     model, data = pin_model_ext, pin_model_ext.createData()
     m = default_model()
     for _ in range(20):
-        q, qd, qdd = random_state()
-        qe = np.concatenate([RNG.uniform(-1, 1, 2), q])
-        tau = pin.rnea(model, data, qe, np.concatenate([[0.0, 0.0], qd]), np.concatenate([[0.0, 0.0], qdd]))
-        np.testing.assert_allclose(np.asarray(m.ground_reaction(q, qd, qdd)).ravel(), tau[:2], atol=1e-9)
+        q, qd, qdd = random_state(rng)
+        qe = np.concatenate([rng.uniform(-1, 1, 2), q])
+        tau = pin.rnea(model, data, qe, np.concatenate([[0.0, 0.0], qd]),
+                       np.concatenate([[0.0, 0.0], qdd]))
+        np.testing.assert_allclose(np.asarray(m.ground_reaction(q, qd, qdd)).ravel(), tau[:2],
+                                   atol=1e-9)
     # at rest the ground carries the weight
-    q, _, _ = random_state()
+    q, _, _ = random_state(rng)
     static = np.asarray(m.ground_reaction(q, np.zeros(5), np.zeros(5))).ravel()
     np.testing.assert_allclose(static, [0.0, m.total_mass * 9.81], atol=1e-9)
 
 
-def test_angular_momentum_about_a_point_matches_pinocchio(pin_model_ext):
+def test_angular_momentum_about_a_point_matches_pinocchio(pin_model_ext, rng):
     """The quantity the impact tests conserve, from Pinocchio's centroidal momentum moved to the
     point: L_p = L_com + ((c - p) x m v_c), the y component (the joints' axis)."""
     model, data = pin_model_ext, pin_model_ext.createData()
     m = default_model()
     for _ in range(20):
-        qe, ve, p = RNG.uniform(-1, 1, 7), RNG.uniform(-3, 3, 7), RNG.uniform(-1, 1, 2)
+        qe, ve, p = rng.uniform(-1, 1, 7), rng.uniform(-3, 3, 7), rng.uniform(-1, 1, 2)
         h = pin.computeCentroidalMomentum(model, data, qe, ve)
         r = data.com[0] - np.array([p[0], 0.0, p[1]])
         expected = h.angular[1] + np.cross(r, data.mass[0] * data.vcom[0])[1]

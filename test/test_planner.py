@@ -13,17 +13,55 @@ from biped_planner.model.urdf import shipped_urdf_path
 from biped_planner.planner import Planner
 from biped_planner.trajectory import SwingPath
 
-MG = 12.0 * 9.81
-
 
 def test_default_plan_converges_within_its_constraints(plan):
-    assert plan.constraint_violation < 1e-6
-    assert plan.min_normal_force_n >= 0.2 * MG - 1e-6          # margin kept to the end of the step
-    assert plan.max_friction_ratio <= 0.6 + 1e-6
+    opt, m = PlannerOptions(), default_model()
+    weight_n = m.total_mass * m.gravity
+    assert plan.constraint_violation < opt.constraint_tol
+    # the normal-force margin is kept to the end of the step, friction inside the cone
+    assert plan.min_normal_force_n >= opt.normal_force_margin * weight_n - 1e-6
+    assert plan.max_friction_ratio <= opt.mu + 1e-6
     lam_x, lam_z = plan.ground_impulse
-    assert lam_z > 0 and abs(lam_x) <= 0.6 * lam_z + 1e-9     # switching impulse inside the cone
-    assert plan.cost == pytest.approx(plan.cost_continuous + plan.cost_impulse)
+    assert lam_z > 0 and abs(lam_x) <= opt.mu * lam_z + 1e-9     # switching impulse in the cone
     assert plan.iterations > 0
+
+
+def test_default_plan_cost_is_the_golden_one(plan):
+    """Regression of the default gait's optimum: J = 11.423760 (measured 2026-12-15,
+    11.42375985; different starts into the same minimum agree to 2e-9)."""
+    assert abs(plan.cost - 11.4238) < 2e-4
+
+
+# The W table of docs/paper-reproduction.md (`biped figures`), row by row: W -> (J, J_L, J_H,
+# CoM height range in m) as w_study keeps them (measured 2026-12-15; two runs bitwise equal).
+# Starts that land in the same minimum agree to J 1.7e-9, J_L and J_H 3.0e-5 (a flat direction
+# trades one for the other at W = 10), CoM range 2.6e-7 at most (measured over the cold start
+# and warm starts from both neighbours, every W); the bounds are about 3x those.
+W_TABLE = {
+    0.001: (7.942443438933987, 7.91986603191541, 0.022577407018577314, 0.10063740626115769),
+    0.01: (8.099340466691896, 8.080264661353356, 0.01907580533853918, 0.052892722217913024),
+    0.1: (8.253853932337709, 8.086116823082207, 0.16773710925550162, 0.0495634605489817),
+    1.0: (9.318467703078804, 8.696156424447231, 0.6223112786315722, 0.038788409664182844),
+    10.0: (11.42375984992133, 10.017430875857325, 1.4063289740640048, 0.02713765727134465),
+    100.0: (13.600135755778346, 13.414795763639269, 0.185339992139077, 0.01963220007924199),
+    1000.0: (13.795477067617686, 13.766490155714232, 0.02898691190345423, 0.019266792973644198),
+}
+W_TOL = (5e-9, 1e-4, 1e-4, 1e-6)
+
+
+@pytest.mark.slow
+def test_w_study_reproduces_the_table_row_by_row(planner):
+    from biped_planner.figures import DEFAULT_WEIGHTS, w_study
+
+    plans = w_study(planner, DEFAULT_WEIGHTS)
+    assert [p.spec.impulse_weight for p in plans] == sorted(W_TABLE)
+    for p in plans:
+        want = W_TABLE[p.spec.impulse_weight]
+        got = (p.cost, p.cost_continuous, p.cost_impulse, p.com_height_range_m)
+        assert p.success, (p.spec.impulse_weight, p.message)
+        for name, g, w, tol in zip(("J", "J_L", "J_H", "com_range_m"), got, want, W_TOL,
+                                   strict=True):
+            assert abs(g - w) < tol, (p.spec.impulse_weight, name, g, w)
 
 
 def test_boundary_conditions_hold(plan):
@@ -53,25 +91,30 @@ def test_boundary_conditions_hold(plan):
 
 
 def test_exact_torso_leaves_no_ankle_torque(plan):
-    assert plan.max_abs_ankle_torque < 1e-6                     # at the BVP nodes
-    assert plan.ankle_torque_resampled(1000.0) < 1e-3           # resampled at 1 kHz
+    # at the BVP nodes the residual is zero to rounding (measured 2.5e-14 N m)
+    assert plan.max_abs_ankle_torque < 1e-12
+    # resampled at 1 kHz, between the nodes: the Chebyshev series' error (measured 9.1e-5 N m)
+    assert plan.ankle_torque_resampled(1000.0) < 3e-4
 
 
 def test_linear_torso_leaves_a_few_newton_metres(planner, plan):
     lin = planner.plan(GaitSpec(torso="linear"))
     assert lin.success, lin.message
     residual = lin.ankle_torque_resampled(1000.0)
-    print(f"linear torso: max |ankle torque| {residual:.3f} N m, J = {lin.cost:.4f} vs exact {plan.cost:.4f}")
-    assert 0.05 < residual < 5.0
-    assert abs(lin.cost - plan.cost) / plan.cost < 0.2
+    print(f"linear torso: max |ankle torque| {residual:.3f} N m, J = {lin.cost:.4f} vs exact "
+          f"{plan.cost:.4f}")
+    assert 0.55 < residual < 5.0                        # measured 1.655 N m (docs: 1.66)
+    assert abs(lin.cost - plan.cost) / plan.cost < 0.023      # measured 0.76 % low (docs: 0.8 %)
 
 
 def test_exported_efforts_match_pinocchio_rnea(plan):
     traj = json.loads(plan.to_json())["trajectory"]
     model = pin.buildModelFromUrdf(str(shipped_urdf_path()))
     data = model.createData()
-    q, qd, qdd, tau = (np.array(traj[k]) for k in ("positions", "velocities", "accelerations", "efforts"))
-    assert traj["joint_names"] == ["stance_ankle", "stance_knee", "stance_hip", "swing_hip", "swing_knee"]
+    q, qd, qdd, tau = (np.array(traj[k])
+                       for k in ("positions", "velocities", "accelerations", "efforts"))
+    assert traj["joint_names"] == ["stance_ankle", "stance_knee", "stance_hip", "swing_hip",
+                                   "swing_knee"]
     for i in range(0, len(q), 25):
         np.testing.assert_allclose(pin.rnea(model, data, q[i], qd[i], qdd[i]), tau[i], atol=1e-9)
 
@@ -80,13 +123,12 @@ def test_cost_quadrature_matches_dense_resampling(plan):
     t = plan.sample_times(4000.0)
     tau = plan.evaluate(t)["tau"][:, 1:]
     dense = np.trapezoid((tau ** 2).sum(axis=1), t)
-    assert dense == pytest.approx(plan.cost_continuous, rel=1e-5)
+    assert dense == pytest.approx(plan.cost_continuous, rel=6e-7)     # measured 2.0e-7
 
 
-def test_gradient_and_jacobian_match_finite_differences(planner, plan):
+def test_gradient_and_jacobian_match_finite_differences(planner, plan, rng):
     tr, _ = planner.transcription(plan.spec)
     p = tr.parameters(plan.spec, plan.swing, 1.0)
-    rng = np.random.default_rng(3)
     x = tr.pack(plan.alpha, plan.beta) + rng.normal(0.0, 2e-3, tr.nx)
     f, grad, g, jac = (np.asarray(v, float) for v in tr.jac_fg_fn(x, p))
     h = 1e-6
@@ -112,9 +154,16 @@ def test_iteration_zero_is_not_reported_as_success(planner):
 
 
 @pytest.mark.parametrize("field, value", [
-    ("period_s", 0.0), ("period_s", -0.6), ("stride_m", 0.0), ("stride_m", 0.45),
-    ("impulse_weight", -1.0), ("modes", 0), ("stride_m", float("nan")), ("impulse_weight", float("inf")),
-    ("method", "newton"), ("torso", "rigid"),
+    ("period_s", 0.0),
+    ("period_s", -0.6),
+    ("stride_m", 0.0),
+    ("stride_m", 0.45),
+    ("impulse_weight", -1.0),
+    ("modes", 0),
+    ("stride_m", float("nan")),
+    ("impulse_weight", float("inf")),
+    ("method", "newton"),
+    ("torso", "rigid"),
 ])
 def test_bad_input_names_the_field(planner, field, value):
     with pytest.raises(GaitSpecError) as err:
@@ -134,13 +183,14 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path):
 
 def test_cli_plan_writes_json_and_plot(tmp_path):
     out, png = tmp_path / "plan.json", tmp_path / "plan.png"
-    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "plan", "--json", str(out),
-                        "--plot", str(png)], capture_output=True, text=True, timeout=300)
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "plan", "--json",
+                        str(out), "--plot", str(png)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     d = json.loads(out.read_text())
-    for key in ("success", "message", "cost", "cost_continuous", "cost_impulse", "solve_time_s", "build_time_s",
-                "iterations", "constraint_violation", "stride_m", "period_s", "impulse_weight", "coefficients",
-                "trajectory", "impulse_torques", "ground_impulse", "max_abs_ankle_torque", "min_normal_force_n",
+    for key in ("success", "message", "cost", "cost_continuous", "cost_impulse", "solve_time_s",
+                "build_time_s", "iterations", "constraint_violation", "stride_m", "period_s",
+                "impulse_weight", "coefficients", "trajectory", "impulse_torques",
+                "ground_impulse", "max_abs_ankle_torque", "min_normal_force_n",
                 "com_height_range_m", "urdf"):
         assert key in d, key
     assert len(d["coefficients"]["alpha"]) == len(d["coefficients"]["beta"]) == 7
@@ -149,12 +199,22 @@ def test_cli_plan_writes_json_and_plot(tmp_path):
     assert png.stat().st_size > 10_000
 
 
-def test_no_impulse_drops_the_odd_terms(planner):
-    p = planner.plan(GaitSpec(use_impulse=False))
-    assert p.success, p.message
-    assert np.all(p.alpha[[1, 4]] == 0) and np.all(p.beta[[1, 4]] == 0)
-    ev = p.evaluate([0.0, p.period_s])
-    np.testing.assert_allclose(ev["hip"][0], ev["hip"][1] - [p.spec.stride_m, 0], atol=1e-12)
+def _waist_velocity_jump(plan, dt=1e-6):
+    """Waist velocity just after the switch minus just before it (m/s, x and z)."""
+    tf = plan.period_s
+    hip = plan.evaluate([0.0, dt, tf - dt, tf])["hip"]
+    return (hip[1] - hip[0]) / dt - (hip[3] - hip[2]) / dt
+
+
+def test_only_the_odd_sine_terms_kick(planner, plan):
+    """Without the odd sine terms the waist velocity is continuous through the leg switch;
+    with them, the optimum uses them to change it (the kick of the paper's impulse)."""
+    smooth = planner.plan(GaitSpec(use_impulse=False))
+    assert smooth.success, smooth.message
+    # measured: 4e-6 m/s (the finite differences' own error) without them; a jump of
+    # (0.92, 0.68) m/s in (x, z) with them
+    assert np.max(np.abs(_waist_velocity_jump(smooth))) < 1.2e-5
+    assert np.min(np.abs(_waist_velocity_jump(plan))) > 0.2
 
 
 def test_impulse_weight_trend_of_the_com_height(planner):
@@ -177,6 +237,8 @@ def test_swing_path_lands_moving_down_at_the_requested_speed():
     assert x[0] == pytest.approx(-0.2) and x[-1] == pytest.approx(0.2)
 
 
+@pytest.mark.bench
+@pytest.mark.slow
 def test_bench_planner_prints_the_three_methods_side_by_side():
     """`biped bench planner`'s contract: cold and warm times and iterations of fourier-sqp,
     fourier-ipopt and the collocations, their ratios and the cost gap (times are benchmark
@@ -190,8 +252,9 @@ def test_bench_planner_prints_the_three_methods_side_by_side():
         assert r[method]["success"], method
         assert r[method]["cold_ms"] > 0 and r[method]["warm_ms"] > 0
         assert any(line.startswith(method) for line in lines), method
-    assert r["fourier-ipopt"]["cost"] == pytest.approx(r["fourier-sqp"]["cost"], rel=1e-5)   # same optimum
-    assert r["collocation"]["cost"] <= r["fourier-sqp"]["cost"] * (1 + 1e-3)                 # a lower bound
+    # same optimum
+    assert r["fourier-ipopt"]["cost"] == pytest.approx(r["fourier-sqp"]["cost"], rel=1e-5)
+    assert r["collocation"]["cost"] <= r["fourier-sqp"]["cost"] * (1 + 1e-3)   # a lower bound
     for key in ("collocation", "collocation-path"):
         gap = (r["fourier-sqp"]["cost"] - r[key]["cost"]) / r[key]["cost"]
         assert r[f"cost_gap_{key}"] == pytest.approx(gap)

@@ -4,7 +4,7 @@ falls, model mismatch, impulse spreading, compiled code."""
 import numpy as np
 import pytest
 
-from biped_controller.sim.plant import FALL_REASONS, Plant, PlantConfig
+from biped_controller.sim.plant import Plant, PlantConfig
 from biped_planner.model import default_model
 from biped_planner.model.dynamics import ABS_FROM_REL
 from biped_planner.model.dynamics import RELABEL as RELABEL_M
@@ -66,10 +66,12 @@ def test_passive_swing_conserves_energy_and_matches_rk4(plant):
     assert not plant.fallen and plant.step_index == 0
     assert plant.t == pytest.approx(0.05, abs=1e-12)
     assert np.max(np.abs(plant.q - q0)) > 0.01           # it really moved
-    assert worst < 1e-6
+    assert worst < 7e-13                                 # measured 2.2e-13 (RK4, 0.25 ms)
+    # the plant's fused, compiled substeps are the model's rk4_step (measured 1.7e-16 rad,
+    # 6.7e-15 rad/s apart: rounding)
     q_ref, qd_ref = _rk4(m, q0, qd0, np.zeros(4), 0.05)
-    np.testing.assert_allclose(plant.q, q_ref, atol=1e-10)
-    np.testing.assert_allclose(plant.qd, qd_ref, atol=1e-9)
+    np.testing.assert_allclose(plant.q, q_ref, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(plant.qd, qd_ref, rtol=0, atol=2e-14)
 
 
 def test_odd_duration_ends_exactly_with_a_shortened_substep(plant):
@@ -117,8 +119,10 @@ def test_heel_strike_is_located_and_applies_the_impact_map(plant):
     assert ev.ground_impulse_ns[1] > 0 and ev.trailing_foot_velocity_mps[1] >= -1e-6
     # angular momentum about the new stance foot is conserved by the strike
     foot = m.point(ev.q_minus, "swing_foot")
-    sig_minus = float(m.angular_momentum(np.r_[0.0, 0.0, ev.q_minus], np.r_[0.0, 0.0, ev.qd_minus], foot))
-    sig_plus = float(m.angular_momentum(np.r_[0.0, 0.0, ev.q_plus], np.r_[0.0, 0.0, ev.qd_plus], [0.0, 0.0]))
+    sig_minus = float(m.angular_momentum(np.r_[0.0, 0.0, ev.q_minus], np.r_[0.0, 0.0, ev.qd_minus],
+                                         foot))
+    sig_plus = float(m.angular_momentum(np.r_[0.0, 0.0, ev.q_plus], np.r_[0.0, 0.0, ev.qd_plus],
+                                        [0.0, 0.0]))
     assert sig_plus == pytest.approx(sig_minus, abs=1e-10)
     # the control period ends at the strike (stop_at_heel_strike, the default): the plant is in
     # the post-impact state at the strike time, for the controller to answer at once
@@ -133,25 +137,20 @@ def test_heel_strike_is_located_and_applies_the_impact_map(plant):
     np.testing.assert_allclose(pos, chain_to_physical(plant.q, "right"))
 
 
-@pytest.mark.parametrize("du, reason", [
-    ([0.1, 0.1, -0.1, 0.1], "slip at heel strike"),
-])
-def test_bad_joint_impulses_at_heel_strike_are_falls(plant, du, reason):
+def test_joint_impulses_that_push_the_ground_impulse_out_of_the_cone_are_a_slip(plant):
     m = plant.model
     q0, qd0 = _prestrike_state(m)
     plant.reset(q0, qd0)
     events = []
     for _ in range(50):
-        events = plant.advance(np.zeros(4), np.array(du), PERIOD)
+        events = plant.advance(np.zeros(4), np.array([0.1, 0.1, -0.1, 0.1]), PERIOD)
         if events:
             break
-    assert [(e.kind, e.reason) for e in events] == [("fall", reason)]
-    ev = events[0]
-    lam, v = ev.ground_impulse_ns, ev.trailing_foot_velocity_mps
-    cone = lam[1] > 0 and abs(lam[0]) <= plant.config.mu * lam[1]
-    assert (not cone) if reason == "slip at heel strike" else (cone and v[1] < -1e-6)
+    assert [(e.kind, e.reason) for e in events] == [("fall", "slip at heel strike")]
+    lam = events[0].ground_impulse_ns
+    assert not (lam[1] > 0 and abs(lam[0]) <= plant.config.mu * lam[1])   # out of the cone
     assert plant.fallen and plant.stance_leg == "left" and plant.step_index == 0
-    np.testing.assert_allclose(plant.q, ev.q_minus)             # stopped at the strike
+    np.testing.assert_allclose(plant.q, events[0].q_minus)             # stopped at the strike
 
 
 def test_trailing_foot_driven_down_takes_a_normal_impulse(plant):
@@ -169,7 +168,8 @@ def test_trailing_foot_driven_down_takes_a_normal_impulse(plant):
     assert ev.kind == "heel_strike" and not plant.fallen
     single = m.impact(ev.q_minus, ev.qd_minus, du)
     assert single.trailing_foot_velocity[1] < -1e-6             # the single impact would push it in
-    assert ev.trailing_impulse_ns[1] > 0 and ev.trailing_foot_velocity_mps[1] == pytest.approx(0, abs=1e-12)
+    assert (ev.trailing_impulse_ns[1] > 0
+            and ev.trailing_foot_velocity_mps[1] == pytest.approx(0, abs=1e-12))
     # impulse-momentum with both impulses (extended coordinates)
     Me = np.asarray(m.mass_matrix_ext(np.r_[0, 0, ev.q_minus]))
     E2 = np.asarray(m.swing_foot_jacobian_ext(np.r_[0, 0, ev.q_minus]))
@@ -212,7 +212,8 @@ def test_push_momentum_balance():
     lam = gen[0:2] - np.array([P, 0.0])                  # the torso CoM moves 1:1 with the base
     np.testing.assert_allclose(ev.ground_impulse_ns, lam, atol=1e-12)
     # total linear momentum change = P + ground impulse
-    dp = m.total_mass * np.asarray(m.com_velocity(ev.q_minus, ev.qd_plus - ev.qd_minus), float).ravel()
+    dp = m.total_mass * np.asarray(m.com_velocity(ev.q_minus, ev.qd_plus - ev.qd_minus),
+                                   float).ravel()
     np.testing.assert_allclose(dp, np.array([P, 0.0]) + ev.ground_impulse_ns, atol=1e-12)
     # angular momentum about the stance foot changes by (r_torso x P)_y = r_z P
     torso_com = _torso_com(m, ev.q_minus)
@@ -240,14 +241,11 @@ def test_fall_from_a_crouch_names_the_reason(plant):
         events = plant.advance(np.zeros(4), None, PERIOD)
         if plant.fallen:
             break
-    assert plant.fallen
-    assert plant.fall_reason in ("hip too low", "knee on the ground"), plant.fall_reason
-    # detected at the first substep past the threshold (0.2 m), not later
+    assert plant.fallen and plant.fall_reason == "hip too low", plant.fall_reason
+    # detected at the first substep past the threshold, not later: measured 3.6e-6 m below it
     hip_z = plant.points()["hip"][1]
-    if plant.fall_reason == "hip too low":
-        assert 0.19 < hip_z < 0.2, hip_z
-    else:
-        assert hip_z >= 0.2 and min(plant.points()["stance_knee"][1], plant.points()["swing_knee"][1]) > -0.01
+    threshold = plant.config.hip_min_height_m
+    assert threshold - 1.1e-5 < hip_z < threshold, hip_z
     assert events[-1].kind == "fall" and events[-1].reason == plant.fall_reason
     t_fall, q_fall = plant.t, plant.q.copy()
     assert plant.advance(np.zeros(4), None, PERIOD) == []    # fallen: nothing moves any more
@@ -262,7 +260,10 @@ def test_huge_backward_push_is_a_named_fall():
         plant.advance(np.zeros(4), None, PERIOD)
         if plant.fallen:
             break
-    assert plant.fallen and plant.fall_reason in FALL_REASONS, plant.fall_reason
+    # the impulsive reaction is inside the cone (no slip at the push), but the backward lurch
+    # pulls the stance foot up at the next substep
+    assert plant.fallen and plant.fall_reason == "stance foot lifting", plant.fall_reason
+    assert plant.t == pytest.approx(plant.config.internal_step_s, abs=1e-15)
 
 
 def test_small_forward_push_is_not_a_fall():
@@ -349,11 +350,13 @@ def test_sensors():
     q1, qd1 = np.asarray(q1).ravel(), np.asarray(qd1).ravel()
     a_fd = (v_torso(q1, qd1) - v_torso(plant.q, plant.qd)) / dt
     np.testing.assert_allclose(imu["linear_acceleration_mps2"], a_fd, atol=1e-4)
-    np.testing.assert_allclose(imu["specific_force_mps2"] - imu["linear_acceleration_mps2"], [0, m.gravity])
+    np.testing.assert_allclose(imu["specific_force_mps2"] - imu["linear_acceleration_mps2"],
+                               [0, m.gravity])
     # in the torso frame: the torso axis e(pitch) = (sin, cos) has body coordinates (0, 1)
     f_w, f_b = imu["specific_force_mps2"], imu["specific_force_torso_mps2"]
     axis = np.array([np.sin(imu["pitch_rad"]), np.cos(imu["pitch_rad"])])
-    assert f_b[1] == pytest.approx(f_w @ axis) and np.linalg.norm(f_b) == pytest.approx(np.linalg.norm(f_w))
+    assert (f_b[1] == pytest.approx(f_w @ axis)
+            and np.linalg.norm(f_b) == pytest.approx(np.linalg.norm(f_w)))
     c = plant.contact_state()
     assert c["right"] and not c["left"] and c["ground_force_n"][1] > 0
     np.testing.assert_allclose(c["ground_force_n"], plant.ground_force, atol=1e-9)

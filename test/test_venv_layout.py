@@ -1,7 +1,6 @@
 """`make setup` turned the venv into a ROS prefix holding biped_locomotion: ament index
 entry, package.xml, console scripts, and every node of NODE_EXECUTABLES linked into
 <venv>/lib/biped_locomotion/ (where `ros2 run` and launch look)."""
-import ast
 import importlib.util
 import os
 import sys
@@ -9,17 +8,6 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 VENV = Path(os.environ.get("VIRTUAL_ENV") or sys.prefix)
-
-
-def node_executables(setup_py=REPO / "setup.py"):
-    """Executable names in setup.py's NODE_EXECUTABLES list (parsed, not executed)."""
-    tree = ast.parse(Path(setup_py).read_text(), filename=str(setup_py))
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and any(
-            isinstance(t, ast.Name) and t.id == "NODE_EXECUTABLES" for t in node.targets
-        ):
-            return [spec.split("=", 1)[0].strip() for spec in ast.literal_eval(node.value)]
-    raise AssertionError("setup.py defines no NODE_EXECUTABLES list")
 
 
 def _link_executables_module():
@@ -34,17 +22,17 @@ def test_running_in_the_venv():
     assert Path(sys.prefix).resolve() == VENV.resolve(), "run the tests with .venv/bin/python"
 
 
-def test_venv_has_node_executables():
+def test_venv_has_node_executables(node_executables):
     lib = VENV / "lib" / "biped_locomotion"
-    for name in node_executables():
+    for name in node_executables:
         exe = lib / name
         assert exe.exists() and os.access(exe, os.X_OK), f"missing {exe} (run make setup)"
     assert (VENV / "bin" / "biped").exists()
 
 
-def test_installed_entry_points_match_setup_py():
+def test_installed_entry_points_match_setup_py(node_executables):
     installed = _link_executables_module().node_executables()
-    assert installed == sorted(node_executables()), "stale install: run make setup"
+    assert installed == sorted(node_executables), "stale install: run make setup"
 
 
 def test_ament_index_marks_packages(monkeypatch):
