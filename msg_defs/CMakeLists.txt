@@ -13,7 +13,7 @@ foreach(_dep IN LISTS biped_msgs_DEPENDENCIES)
   find_package(${_dep} REQUIRED)
 endforeach()
 
-# --- Workaround for ROS 2 from PyPI wheels (see /work/shared/platform-notes.md, trap 2) ---
+# --- Workaround for ROS 2 from PyPI wheels (the ros-jazzy-* wheels on PyPI, see the README) ---
 # Every wheel exports `<pkg>::<pkg>__rosidl_generator_py` with INTERFACE_INCLUDE_DIRECTORIES
 # pointing at the wheel build machine's Python (/opt/python/cp311-cp311/include/python3.11),
 # which does not exist here and stops CMake's generate step. Point those targets at this
