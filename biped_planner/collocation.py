@@ -64,6 +64,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from . import checks
 from .compiled import compile_functions
 from .constraints import stack_constraints
 from .gait import GaitSpec, PlannerOptions
@@ -86,6 +87,8 @@ N_PARAMS = 6
 #: Swing-foot modes: "free" (the cross-check proper), "ends" (the SwingPath's end conditions:
 #: lift-off at rest, touch-down at (0, -v_td), free in between), "path" (on the SwingPath).
 SWING_MODES = ("free", "ends", "path")
+#: The collocation's Hessian: exact, or IPOPT's L-BFGS.
+HESSIANS = ("exact", "limited-memory")
 NZ = 14                                   # q (5), qd (5), u (4) per grid point
 
 _CACHE: dict[tuple, "CollocationTranscription"] = {}
@@ -206,18 +209,14 @@ class CollocationTranscription:
                  options: PlannerOptions, hessian: str = "exact", ipopt_options: dict | None = None,
                  swing: str = "free", progress=None):
         t0 = time.perf_counter()
-        if intervals < 2:
-            raise ValueError(f"intervals: must be >= 2, got {intervals}")
+        checks.integer("intervals", intervals, ge=2)
         self.model, self.N = model, int(intervals)
         self.use_impulse, self.options = bool(use_impulse), options
         self.n_points = 2 * self.N + 1
         self.hessian = hessian
         self.ipopt_options = dict(ipopt_options or {})
-        if swing not in SWING_MODES:
-            raise ValueError(f"swing: one of {', '.join(SWING_MODES)}, got {swing!r}")
-        self.swing = swing
-        if hessian not in ("exact", "limited-memory"):
-            raise ValueError(f"hessian: 'exact' or 'limited-memory', got {hessian!r}")
+        self.swing = checks.one_of("swing", swing, SWING_MODES)
+        checks.one_of("hessian", hessian, HESSIANS)
         self._build(progress)
         self.build_time_s = time.perf_counter() - t0
 

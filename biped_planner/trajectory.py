@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import chebyshev as npcheb
 
+from . import checks
+
 
 # ----------------------------------------------------------------------------- waist
 class WaistBasis:
@@ -88,10 +90,8 @@ class SwingPath:
         """The path for a stride, period, apex height and touch-down speed (ValueError naming the
         field that makes it impossible)."""
         k = touchdown_speed_mps * period_s
-        if height_m <= 0:
-            raise ValueError(f"swing_height_m: must be > 0, got {height_m}")
-        if touchdown_speed_mps < 0:
-            raise ValueError(f"touchdown_speed_mps: must be >= 0, got {touchdown_speed_mps}")
+        checks.number("swing_height_m", height_m, gt=0)
+        checks.number("touchdown_speed_mps", touchdown_speed_mps, ge=0)
         if k * 4.0 / 27.0 >= 0.95 * height_m:
             raise ValueError(f"touchdown_speed_mps: {touchdown_speed_mps} m/s is too fast for a "
                              f"{height_m} m swing height in {period_s} s (need < "

@@ -15,6 +15,8 @@ from typing import Callable, Dict, Iterable, Iterator, List, NamedTuple, Optiona
 
 from mcap.reader import make_reader
 
+from biped_planner import checks
+
 from .files import bag_file
 from .writer import parse_qos_yaml
 
@@ -89,10 +91,8 @@ class Player:
 
     def __init__(self, bag, rate: float = 1.0, loop: bool = False, start_offset_s: float = 0.0,
                  topics: Optional[Iterable[str]] = None, clock: bool = False):
-        if rate <= 0:
-            raise ValueError(f"rate: must be > 0, got {rate}")
-        if start_offset_s < 0:
-            raise ValueError(f"start_offset_s: must be >= 0, got {start_offset_s}")
+        rate = checks.number("rate", rate, gt=0)
+        start_offset_s = checks.number("start_offset_s", start_offset_s, ge=0)
         self.path = bag_file(bag)
         self.topics = read_topics(self.path)
         wanted = list(self.topics) if not topics else [t for t in topics if t in self.topics]

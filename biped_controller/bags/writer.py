@@ -26,6 +26,8 @@ from typing import Dict, Iterable, List, Mapping, NamedTuple, Optional, Sequence
 import yaml
 from mcap.writer import CompressionType, Writer
 
+from biped_planner import checks
+
 from . import definitions
 
 METADATA_VERSION = 9
@@ -173,8 +175,7 @@ class BagWriter:
     def __init__(self, bag_dir, compression: str = "zstd", chunk_size: int = DEFAULT_CHUNK_SIZE,
                  file_stem: Optional[str] = None, custom_data: Optional[Mapping[str, str]] = None,
                  ros_distro: str = ROS_DISTRO):
-        if compression not in COMPRESSIONS:
-            raise ValueError(f"compression: expected one of zstd, lz4, none; got {compression!r}")
+        checks.one_of("compression", compression, tuple(COMPRESSIONS))
         self.bag_dir = check_new_bag_folder(bag_dir)
         self.bag_dir.mkdir(parents=True, exist_ok=True)
         self.compression = compression or "none"

@@ -26,6 +26,7 @@ from sensor_msgs.msg import JointState
 from biped_controller.control.config import ControllerConfig
 from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
 from biped_controller.control.law import WalkingController
+from biped_planner import checks
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.joints import ACTUATED_JOINTS, ACTUATED_PHYSICAL, actuated_to_physical
 from biped_planner.model.params import load_params
@@ -50,7 +51,8 @@ class ControllerNode(Node):
             kd=tuple(self.declare_parameter("kd", list(d.kd)).value),
             pd_kp=tuple(self.declare_parameter("pd_kp", list(d.pd_kp)).value),
             pd_kd=tuple(self.declare_parameter("pd_kd", list(d.pd_kd)).value)).validated()
-        self.state_timeout_s = float(self.declare_parameter("state_timeout_s", 2.0).value)
+        self.state_timeout_s = checks.number(
+            "state_timeout_s", self.declare_parameter("state_timeout_s", 2.0).value, gt=0)
         self.summary_json = self.declare_parameter("summary_json", "").value
         params_file = self.declare_parameter("params_file", "").value
         self.adjust_enabled = bool(self.declare_parameter("adjust", True).value)

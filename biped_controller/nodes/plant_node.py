@@ -37,6 +37,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from biped_controller.control.config import CONTROL_PERIOD_S
 from biped_controller.sim.plant import Plant, PlantConfig
+from biped_planner import checks
 from biped_planner.model.joints import ACTUATED_PHYSICAL, actuated_to_chain
 from biped_planner.model.urdf import biped_urdf
 from biped_planner.ros.messages import float64_array as _f64
@@ -70,14 +71,20 @@ class PlantNode(Node):
             push_time_s=push_time if push_time >= 0 else None,
             impulse_spread_s=float(dp("impulse_spread_s", d.impulse_spread_s)),
             params_path=dp("params_file", "") or None)
-        self.control_period_s = float(dp("control_period_s", CONTROL_PERIOD_S))
+        self.control_period_s = checks.number(
+            "control_period_s", dp("control_period_s", CONTROL_PERIOD_S), gt=0)
         self.lockstep = bool(dp("lockstep", True))
-        self.lockstep_timeout_s = float(dp("lockstep_timeout_s", 1.0))
-        self.max_steps = int(dp("max_steps", 0))          # > 0: stop stepping after that many steps
+        self.lockstep_timeout_s = checks.number("lockstep_timeout_s",
+                                                dp("lockstep_timeout_s", 1.0), gt=0)
+        # > 0: stop stepping after that many steps
+        self.max_steps = checks.integer("max_steps", dp("max_steps", 0), ge=0)
         self.summary_json = dp("summary_json", "")
-        self.noise = (float(dp("noise_position_rad", 0.0)), float(dp("noise_velocity_radps", 0.0)))
+        self.noise = (checks.number("noise_position_rad", dp("noise_position_rad", 0.0), ge=0),
+                      checks.number("noise_velocity_radps", dp("noise_velocity_radps", 0.0),
+                                    ge=0))
         self.rng = np.random.default_rng(int(dp("noise_seed", 0)))
-        self.delay = collections.deque(maxlen=int(dp("delay_periods", 0)) + 1)
+        delay = checks.integer("delay_periods", dp("delay_periods", 0), ge=0)
+        self.delay = collections.deque(maxlen=delay + 1)
         self.plant = Plant(self.config)
         self.started = False
         self.messages_sent = collections.Counter()         # per topic, what this node sent

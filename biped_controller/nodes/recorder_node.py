@@ -37,6 +37,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from biped_controller.bags.writer import DEFAULT_CHUNK_SIZE, BagWriter, default_bag_name, qos_dict
+from biped_planner import checks
 from biped_planner.ros.interfaces import message_class
 from biped_planner.ros.qos import recording_qos
 from biped_planner.ros.runtime import run_node
@@ -82,10 +83,11 @@ class RecorderNode(Node):
         self._exclude = _pattern("exclude_regex", exclude)
         self._hidden = bool(dp("include_hidden_topics", False))
         compression = dp("compression", "zstd")
-        chunk_size = int(dp("chunk_size", DEFAULT_CHUNK_SIZE))
-        flush_period = float(dp("flush_period_s", 1.0))
-        discovery_period = float(dp("discovery_period_s", 0.25))
-        self._depth = int(dp("queue_depth", 1000))
+        chunk_size = checks.integer("chunk_size", dp("chunk_size", DEFAULT_CHUNK_SIZE), ge=1)
+        flush_period = checks.number("flush_period_s", dp("flush_period_s", 1.0))   # <= 0: off
+        discovery_period = checks.number("discovery_period_s", dp("discovery_period_s", 0.25),
+                                         gt=0)
+        self._depth = checks.integer("queue_depth", dp("queue_depth", 1000), ge=1)
 
         self.writer = BagWriter(output, compression=compression, chunk_size=chunk_size,
                                 custom_data={"recorder": "biped_controller recorder_node"})

@@ -35,6 +35,7 @@ from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 
 from biped_controller.bags.replay import Player, replay_qos
+from biped_planner import checks
 from biped_planner.ros.interfaces import message_class
 from biped_planner.ros.qos import playback_qos
 from biped_planner.ros.runtime import run_node
@@ -56,11 +57,12 @@ class ReplayNode(Node):
         self.player = Player(bag, rate=float(dp("rate", 1.0)), loop=bool(dp("loop", False)),
                              start_offset_s=float(dp("start_offset_s", 0.0)), topics=topics or None,
                              clock=bool(dp("clock", False)))
-        self._delay_s = float(dp("delay_s", 0.0))
-        self._wait_subs = int(dp("wait_for_subscribers", 0))
-        self._wait_timeout_s = float(dp("wait_timeout_s", 10.0))
-        depth = int(dp("queue_depth", 1000))
-        progress_period_s = float(dp("progress_period_s", 5.0))
+        self._delay_s = checks.number("delay_s", dp("delay_s", 0.0), ge=0)
+        self._wait_subs = checks.integer("wait_for_subscribers", dp("wait_for_subscribers", 0),
+                                         ge=0)
+        self._wait_timeout_s = checks.number("wait_timeout_s", dp("wait_timeout_s", 10.0), gt=0)
+        depth = checks.integer("queue_depth", dp("queue_depth", 1000), ge=1)
+        progress_period_s = checks.number("progress_period_s", dp("progress_period_s", 5.0))
         if progress_period_s > 0:
             self.create_timer(progress_period_s, self._log_progress, clock=rclpy.clock.Clock())
 

@@ -319,9 +319,7 @@ class Plant:
         self._ensure_compiled()
         u_cmd = self.saturate(u)
         du = np.zeros(4) if du_switch is None else np.asarray(du_switch, dtype=float).reshape(4)
-        duration_s = float(duration_s)
-        if not (math.isfinite(duration_s) and duration_s >= 0):
-            raise ValueError(f"duration_s: must be a finite number >= 0, got {duration_s!r}")
+        duration_s = checks.number("duration_s", duration_s, ge=0)
         t_end = self.t + duration_s
         eps = 1e-12
         out: list[PlantEvent] = []

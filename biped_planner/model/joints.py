@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import checks
+
 #: Chain joint names, root (stance foot) to tip (swing foot). Used by the chain URDF,
 #: the planner's trajectories and the controller.
 CHAIN_JOINTS = ("stance_ankle", "stance_knee", "stance_hip", "swing_hip", "swing_knee")
@@ -37,8 +39,7 @@ _ACTUATED_INDEX = [PHYSICAL_JOINTS.index(name) for name in ACTUATED_PHYSICAL]
 
 def other_leg(leg: str) -> str:
     """The other leg of ``leg`` (ValueError naming stance_leg if it is no leg)."""
-    if leg not in LEGS:
-        raise ValueError(f"stance_leg: must be 'left' or 'right', got {leg!r}")
+    checks.one_of("stance_leg", leg, LEGS)
     return LEGS[1 - LEGS.index(leg)]
 
 

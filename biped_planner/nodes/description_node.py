@@ -9,6 +9,7 @@ from __future__ import annotations
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from biped_planner import checks
 from biped_planner.model.params import load_params
 from biped_planner.model.urdf import biped_urdf, chain_urdf
 from biped_planner.ros.qos import LATCHED
@@ -22,8 +23,7 @@ class DescriptionNode(Node):
         which = self.declare_parameter("urdf", "biped").value
         params_file = self.declare_parameter("params_file", "").value
         params = load_params(params_file or None)
-        if which not in ("biped", "chain"):
-            raise ValueError(f"urdf: must be 'biped' or 'chain', got {which!r}")
+        checks.one_of("urdf", which, ("biped", "chain"))
         text = biped_urdf(params) if which == "biped" else chain_urdf(params)
         self.publisher = self.create_publisher(String, "/robot_description", LATCHED)
         self.publisher.publish(String(data=text))

@@ -29,6 +29,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+from biped_planner import checks
 from biped_planner.gait import GaitSpec, GaitSpecError, PlannerOptions
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.params import load_params
@@ -55,9 +56,11 @@ class PlannerNode(Node):
             self.declare_parameter(f, getattr(defaults, f))
         params_file = self.declare_parameter("params_file", "").value
         nodes = self.declare_parameter("nodes", PlannerOptions.nodes).value
-        self.trajectory_rate_hz = float(self.declare_parameter("trajectory_rate_hz",
-                                                               TRAJECTORY_RATE_HZ).value)
-        markers_rate = float(self.declare_parameter("markers_rate_hz", 30.0).value)
+        self.trajectory_rate_hz = checks.number(
+            "trajectory_rate_hz",
+            self.declare_parameter("trajectory_rate_hz", TRAJECTORY_RATE_HZ).value, gt=0)
+        markers_rate = checks.number(
+            "markers_rate_hz", self.declare_parameter("markers_rate_hz", 30.0).value, gt=0)
         self.model = BipedModel(load_params(params_file or None))
         self.planner = Planner(self.model, PlannerOptions(nodes=int(nodes)),
                                progress=lambda m: self.get_logger().info(m))
