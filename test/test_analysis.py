@@ -240,11 +240,14 @@ def test_steps_strides_and_tracking(run, report):
     events = rep["step_events"]
     np.testing.assert_allclose([e["time_s"] for e in events], [e.time_s for e in strikes],
                                atol=1e-9)
-    np.testing.assert_allclose([e["stride_m"] for e in events], plan.spec.stride_m, atol=2e-3)
+    # measured (2026-12-15): strides within 1.9e-7 m of the plan's; durations within 1.75 ms (a
+    # step's time is the first state stamped after the strike: 1 ms quantisation)
+    np.testing.assert_allclose([e["stride_m"] for e in events], plan.spec.stride_m, atol=6e-7)
     np.testing.assert_allclose([e["duration_s"] for e in events], plan.period_s, atol=5e-3)
     rms = rep["tracking"]["rms_error_rad"]
     assert set(rms) == {"stance_knee", "stance_hip", "swing_hip", "swing_knee"}
-    assert all(math.isfinite(v) and v < math.radians(0.05) for v in rms.values()), rms
+    # measured 0.0038-0.0053 deg
+    assert all(math.isfinite(v) and v < math.radians(0.016) for v in rms.values()), rms
 
 
 def test_costs_against_the_plan(run, report):
@@ -253,21 +256,24 @@ def test_costs_against_the_plan(run, report):
     c, e = rep["costs"], rep["energy"]
     assert c["complete_steps"] == STEPS and "/biped/command" in c["effort_source"]
     assert c["plan_J_L"] == pytest.approx(plan.cost_continuous)
-    # measured: J_L per step 10.067 against the plan's 10.017 (+0.5 %); J_H 1.392 against 1.406
-    assert c["J_L_per_step_mean"] == pytest.approx(plan.cost_continuous, rel=0.2), c["J_L_per_step"]
+    # measured: J_L per step +0.5 % above the plan's on average, at most +1.09 % (one step);
+    # J_H per switch -1.03 %
+    assert c["J_L_per_step_mean"] == pytest.approx(plan.cost_continuous, rel=0.015), \
+        c["J_L_per_step"]
     for jl in c["J_L_per_step"]:
-        assert jl == pytest.approx(plan.cost_continuous, rel=0.2)
+        assert jl == pytest.approx(plan.cost_continuous, rel=0.033)
     # the controller's invariant impulses are the plan's on the orbit (to 5.6e-3 N m s, measured:
     # the command in force was computed up to one period before the strike)
     assert c["impulse_weight"] == plan.spec.impulse_weight
     assert len(c["J_H_per_switch"]) == STEPS
-    assert c["J_H_per_switch_mean"] == pytest.approx(plan.cost_impulse, rel=0.05)
+    assert c["J_H_per_switch_mean"] == pytest.approx(plan.cost_impulse, rel=0.031)
     assert c["max_abs_impulse_minus_plan_nms"] < 0.01
     # positive work and COT: measured 4.495 J per step and COT 0.1909 (the plan's 4.495 J, 0.1909)
     assert len(e["positive_work_per_step_j"]) == STEPS
     assert 0 < e["cost_of_transport"] < 1
-    assert e["cost_of_transport"] == pytest.approx(e["plan_cost_of_transport"], rel=0.1)
-    assert e["distance_m"] == pytest.approx(STEPS * plan.spec.stride_m, abs=0.01)
+    # measured: the walk's COT 1.4e-4 above the plan's, its distance 1.1e-6 m off
+    assert e["cost_of_transport"] == pytest.approx(e["plan_cost_of_transport"], rel=4.5e-4)
+    assert e["distance_m"] == pytest.approx(STEPS * plan.spec.stride_m, abs=3.3e-6)
 
 
 def test_bag_without_walker_state_says_what_is_missing(run, tmp_path):

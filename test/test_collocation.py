@@ -25,7 +25,7 @@ from biped_planner.collocation import (
     plan_collocation,
     transcription_for,
 )
-from biped_planner.gait import GaitSpec
+from biped_planner.gait import GaitSpec, PlannerOptions
 from biped_planner.model import default_model
 
 ANKLE_RESIDUAL_TOL_NM = 0.6
@@ -150,7 +150,8 @@ def test_constraints_and_impact_periodicity(colloc):
     np.testing.assert_allclose(res.qd, ev["qd"][0], atol=1e-6)
     np.testing.assert_allclose(res.ground_impulse, colloc.ground_impulse, atol=1e-9)
     lam_x, lam_z = colloc.ground_impulse
-    assert lam_z >= 0.02 - 1e-9 and abs(lam_x) <= 0.6 * lam_z + 1e-9
+    opt = PlannerOptions()
+    assert lam_z >= opt.min_ground_impulse_ns - 1e-9 and abs(lam_x) <= opt.mu * lam_z + 1e-9
     assert res.trailing_foot_velocity[1] >= -1e-9                 # the old stance foot lifts
     # swing foot from (-S, 0) to (+S, 0), landing at least at the touchdown speed,
     # never below ground
@@ -161,8 +162,9 @@ def test_constraints_and_impact_periodicity(colloc):
     assert np.min(colloc.evaluate(colloc.grid_t)["swing_foot"][:, 1]) >= -1e-6
     # knees forward, stance contact kept at the grid points
     assert np.all(colloc.grid_q[:, 1] <= 1e-8) and np.all(colloc.grid_q[:, 4] >= -1e-8)
-    assert colloc.min_normal_force_n >= 0.2 * 12.0 * 9.81 - 1e-6
-    assert colloc.max_friction_ratio <= 0.6 + 1e-6
+    weight_n = m.total_mass * m.gravity
+    assert colloc.min_normal_force_n >= opt.normal_force_margin * weight_n - 1e-6
+    assert colloc.max_friction_ratio <= opt.mu + 1e-6
 
 
 def test_json_round_trip_keeps_the_trajectory(colloc):

@@ -229,12 +229,13 @@ def test_impulse_weight_trend_of_the_com_height(planner):
 
 
 def test_swing_path_lands_moving_down_at_the_requested_speed():
-    sw = SwingPath.make(0.2, 0.6, 0.04, 0.05)
-    s = np.linspace(0, 0.6, 2001)
+    g = GaitSpec()
+    sw = SwingPath.make(g.stride_m, g.period_s, g.swing_height_m, g.touchdown_speed_mps)
+    s = np.linspace(0, g.period_s, 2001)
     (x, z), (xd, zd), _ = sw.evaluate(s)
-    assert z.min() >= -1e-15 and z.max() == pytest.approx(0.04, abs=1e-6)
-    assert zd[-1] == pytest.approx(-0.05) and xd[0] == xd[-1] == 0 and zd[0] == 0
-    assert x[0] == pytest.approx(-0.2) and x[-1] == pytest.approx(0.2)
+    assert z.min() >= -1e-15 and z.max() == pytest.approx(g.swing_height_m, abs=1e-6)
+    assert zd[-1] == pytest.approx(-g.touchdown_speed_mps) and xd[0] == xd[-1] == 0 and zd[0] == 0
+    assert x[0] == pytest.approx(-g.stride_m) and x[-1] == pytest.approx(g.stride_m)
 
 
 @pytest.mark.bench

@@ -235,7 +235,7 @@ def _torso_com(m, q):
 def test_fall_from_a_crouch_names_the_reason(plant):
     q = _from_pitches([0.2, -0.5, 0.0, 0.6, 0.2])       # knees bent, swing foot behind
     plant.reset(q, np.zeros(5))
-    assert plant.points()["hip"][1] > 0.2
+    assert plant.points()["hip"][1] > plant.config.hip_min_height_m
     events = []
     for _ in range(2000):
         events = plant.advance(np.zeros(4), None, PERIOD)
