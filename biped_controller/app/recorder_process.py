@@ -29,11 +29,10 @@ from typing import Dict, Iterable, List, Optional
 def _child(argv: Optional[List[str]] = None) -> int:
     import argparse
 
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
     from biped_controller.nodes.recorder_node import RecorderNode
-    from biped_planner.ros.runtime import ros_context, spin_until
+    from biped_planner.ros.runtime import ros_context, spin_node_until
 
     ap = argparse.ArgumentParser(prog="recorder_process")
     ap.add_argument("--output", required=True, help="the bag folder")
@@ -93,15 +92,8 @@ def _child(argv: Optional[List[str]] = None) -> int:
             signal.signal(sig, on_signal)
         node.create_timer(0.02, serve)           # also wakes the executor for the signal handler
         say({"ready": True, "bag": str(node.bag_dir)})
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        try:
-            spin_until(executor, stopped.is_set)
-        finally:
-            node.close()
-            say({"closed": True, "counts": node.message_counts(), "bag": str(node.bag_dir)})
-            executor.remove_node(node)
-            node.destroy_node()
+        spin_node_until(node, stopped.is_set)          # destroy_node finishes the bag
+        say({"closed": True, "counts": node.message_counts(), "bag": str(node.bag_dir)})
         return 0
 
 

@@ -6,12 +6,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from biped_controller.nodes.replay_node import ReplayNode
 from biped_planner.checks import arg_type, integer, number
-from biped_planner.ros.runtime import ros_context, spin_until
+from biped_planner.ros.runtime import ros_context, spin_node_until
 
 
 def parser() -> argparse.ArgumentParser:
@@ -51,14 +50,7 @@ def main(argv=None) -> int:
     a = parser().parse_args(argv)
     with ros_context() as context:
         node = ReplayNode(context=context, parameter_overrides=overrides(a))
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        try:
-            spin_until(executor, node.finished)
-        finally:
-            node.stop()
-            executor.remove_node(node)
-            node.destroy_node()
+        spin_node_until(node, node.finished)           # destroy_node stops the playback
     if node.error is not None:
         sys.stderr.write(f"biped replay: error: {node.error}\n")
         return 1

@@ -109,6 +109,7 @@ class Player:
         self.stop_event = threading.Event()
         self.published: Dict[str, int] = {t: 0 for t in self.play_topics}
         self.loops_done = 0
+        self.clock_published = 0                        # /clock messages handed out
         # system time (ns) of each loop's schedule origin: a message of log time t is due at
         # origin + (t - bag start - start offset) / rate; lets a reader measure the lateness
         self.origins_ns: List[int] = []
@@ -162,6 +163,7 @@ class Player:
                     return dict(self.published)
                 if self.clock and publish_clock is not None and t != last_clock:
                     publish_clock(t)
+                    self.clock_published += 1
                     last_clock = t
                 publish(topic, data)
                 self.position_ns = t

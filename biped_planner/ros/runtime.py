@@ -4,13 +4,14 @@
   without rclpy's signal handlers), shut down on exit;
 - :func:`spin_until` -- spin an executor until a condition holds, a timeout, Ctrl-C or
   shutdown;
+- :func:`spin_node_until` -- one node spun until a condition, then destroyed;
 - :func:`run_node` -- the ``main`` of every node executable: a bad parameter (the node's
   constructor raises ValueError or OSError naming it) is one line on stderr and exit code 2,
   not a traceback; the node spins until Ctrl-C / SIGTERM or until its ``finished()`` says so;
   it is destroyed (its ``destroy_node`` finishes what it writes) before the context goes.
 
 Everything that runs ROS in this project (node executables, ``biped demo``, the recorder
-child, the benchmarks, the tests) goes through these three.
+child, the benchmarks, the tests) goes through these.
 """
 from __future__ import annotations
 
@@ -63,6 +64,18 @@ def spin_until(executor: Executor, done: Callable[[], bool] = lambda: False,
     return done()
 
 
+def spin_node_until(node, done: Callable[[], bool] = lambda: False) -> bool:
+    """Spin ``node`` on an executor of its own context until ``done()``, Ctrl-C or shutdown,
+    then destroy it (its ``destroy_node`` finishes what it writes). Returns ``done()``."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        return spin_until(executor, done)
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+
+
 def executable_name(node_class) -> str:
     """``PlantNode`` -> ``plant_node`` (the executable's name in messages)."""
     return re.sub(r"(?<!^)(?=[A-Z])", "_", node_class.__name__).lower()
@@ -81,13 +94,7 @@ def run_node(node_class, args: Optional[Sequence[str]] = None, **node_kwargs) ->
         except (ValueError, OSError) as exc:
             sys.stderr.write(f"{executable_name(node_class)}: error: {exc}\n")
             return EXIT_BAD_PARAMETER
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        try:
-            spin_until(executor, getattr(node, "finished", lambda: False))
-        finally:
-            executor.remove_node(node)
-            node.destroy_node()
+        spin_node_until(node, getattr(node, "finished", lambda: False))
         return int(getattr(node, "exit_code", 0))
 
 

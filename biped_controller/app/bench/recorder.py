@@ -13,6 +13,7 @@ on the bag itself (the mcap reader's per-channel count) against the number publi
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -24,6 +25,8 @@ from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
 TOPIC = "/bench/joint_states"
+#: The line a subprocess prints once its subscription has matched the publisher.
+MATCHED = "MATCHED"
 
 
 # ----------------------------------------------------------------------------- subprocess roles
@@ -37,18 +40,24 @@ def _role_main(argv: Sequence[str]) -> int:
     ap.add_argument("--idle-timeout", type=float, default=5.0)
     ap.add_argument("--start-timeout", type=float, default=60.0)
     a = ap.parse_args(argv)
+    from biped_planner.ros.runtime import ros_context
 
+    with ros_context() as context:
+        return _role(a, context)
+
+
+def _role(a, context) -> int:
+    """The subprocess's measurement, on ``context``."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    rclpy.init(args=[])
-    ex = SingleThreadedExecutor()
+    ex = SingleThreadedExecutor(context=context)
     state = {"n": 0, "bytes": 0, "cpu0": None, "cpu1": None, "t0": None, "t1": None}
     if a.role == "bare":
-        node = rclpy.create_node("bench_bare")
+        node = rclpy.create_node("bench_bare", context=context)
 
         def cb(data):
             state["n"] += 1
@@ -57,16 +66,19 @@ def _role_main(argv: Sequence[str]) -> int:
                 state["cpu0"], state["t0"] = time.process_time(), time.perf_counter()
             state["cpu1"], state["t1"] = time.process_time(), time.perf_counter()
 
-        node.create_subscription(JointState, a.topic, cb, QoSProfile(
+        sub = node.create_subscription(JointState, a.topic, cb, QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.VOLATILE), raw=True)
 
         def count():
             return state["n"]
+
+        def matched():
+            return sub.get_publisher_count()
     else:
         from biped_controller.nodes.recorder_node import RecorderNode
 
-        node = RecorderNode("bench_recorder", parameter_overrides=[
+        node = RecorderNode("bench_recorder", context=context, parameter_overrides=[
             Parameter("output", value=a.out), Parameter("topics", value=[a.topic]),
             Parameter("compression", value=a.compression)])
         writer = node.writer
@@ -86,13 +98,20 @@ def _role_main(argv: Sequence[str]) -> int:
                 state["n"] = n
                 state["cpu1"], state["t1"] = time.process_time(), time.perf_counter()
             return n
+
+        def matched():
+            return node.publisher_count(a.topic)
     ex.add_node(node)
     # the same loop in both roles: spin_once without timeout (a timeout creates a timer per
     # call), woken by a 20 Hz check timer that ends the run
     t_start = time.monotonic()
-    watch = {"last_change": time.monotonic(), "last_n": 0, "done": False}
+    watch = {"last_change": time.monotonic(), "last_n": 0, "done": False, "matched": False}
 
     def check():
+        if not watch["matched"] and matched() >= 1:      # our side matched the publisher
+            watch["matched"] = True
+            sys.stdout.write(f"{MATCHED}\n")
+            sys.stdout.flush()
         n = count()
         now = time.monotonic()
         if n >= a.count:
@@ -127,7 +146,6 @@ def _role_main(argv: Sequence[str]) -> int:
         result["cpu_us_per_msg"] = 1e6 * result["cpu_s"] / n_window
         result["window_messages"] = n_window
     node.destroy_node()
-    rclpy.shutdown()
     sys.stdout.write("RESULT " + json.dumps(result) + "\n")
     sys.stdout.flush()
     return 0
@@ -165,6 +183,17 @@ def _bag_count(bag: str, topic: str) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _killed_at_exit(procs):
+    """Kill the subprocesses in ``procs`` that still run when the block ends."""
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+
+
 def run_stage(rate_hz: float, duration_s: float, joints: int = 12, compression: str = "zstd",
               out_dir: Optional[str] = None, domain_id: Optional[int] = None) -> Dict:
     """One measurement at ``rate_hz`` for ``duration_s``; returns its figures."""
@@ -172,33 +201,35 @@ def run_stage(rate_hz: float, duration_s: float, joints: int = 12, compression: 
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
+    from biped_planner.ros.runtime import ros_context
+
     count = max(2, int(round(rate_hz * duration_s)))
     tmp = None
     if out_dir is None:
         tmp = tempfile.mkdtemp(prefix="bench_recorder_")
         out_dir = tmp
     bag = str(Path(out_dir) / f"bench_{int(rate_hz)}hz")
-    if Path(bag).exists():
-        shutil.rmtree(bag)
+    if Path(bag).exists():               # never overwrite a bag of an earlier run
+        raise FileExistsError(f"bag folder exists: {bag}")
     env = dict(os.environ)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=[], domain_id=domain_id)
     procs = []
-    try:
+    with ros_context(domain_id=domain_id) as ctx, _killed_at_exit(procs):
         node = rclpy.create_node("bench_publisher", context=ctx)
         pub = node.create_publisher(JointState, TOPIC, QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.VOLATILE))
-        procs = [_spawn("bare", count, "", compression, env),
-                 _spawn("recorder", count, bag, compression, env)]
+        procs += [_spawn("bare", count, "", compression, env),
+                  _spawn("recorder", count, bag, compression, env)]
+        for p in procs:                      # both readers have matched our writer
+            if p.stdout.readline().strip() != MATCHED:
+                raise RuntimeError(f"bench subscriber did not come up (rc={p.poll()})")
         t_wait = time.monotonic()
-        while pub.get_subscription_count() < 2:
-            if time.monotonic() - t_wait > 60 or any(p.poll() is not None for p in procs):
-                raise RuntimeError("bench subscribers did not come up")
+        while pub.get_subscription_count() < 2:          # and our writer both readers
+            if time.monotonic() - t_wait > 60:
+                raise RuntimeError("bench subscribers were not matched")
             time.sleep(0.05)
-        time.sleep(0.5)                      # let both readers finish matching
         names = [f"joint_{i}" for i in range(joints)]
         msg = JointState(name=names, position=[0.0] * joints, velocity=[0.0] * joints,
                          effort=[0.0] * joints)
@@ -217,11 +248,6 @@ def run_stage(rate_hz: float, duration_s: float, joints: int = 12, compression: 
             pub.publish(msg)
         pub_wall = time.perf_counter() - t0
         results = {r["role"]: r for r in (_result(p, 120.0) for p in procs)}
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-        rclpy.shutdown(context=ctx)
     rec, bare = results["recorder"], results["bare"]
     in_bag = _bag_count(rec["bag"], TOPIC)
     wall = rec.get("wall_s") or pub_wall

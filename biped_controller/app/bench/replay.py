@@ -11,7 +11,6 @@ machine's load, so it is a benchmark figure, not a test threshold.
 """
 from __future__ import annotations
 
-import time
 from collections import defaultdict
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
@@ -40,22 +39,20 @@ def replay_into_recorder(bag, out_dir, topics: Optional[Sequence[str]] = None, r
                          clock: bool = False, domain_id: Optional[int] = None,
                          timeout_s: float = 120.0) -> Dict:
     """Play ``bag`` (``topics``: all if None) while recording them (and /clock if ``clock``) to
-    the bag folder ``out_dir``. Returns the player's result (see ``replay_node.replay``) plus
+    the bag folder ``out_dir``. Returns the player's result (``ReplayNode.result``) plus
     ``recorded`` (the recorder's per-topic counts) and ``out`` (the bag folder)."""
-    import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
     from biped_controller.bags.replay import read_topics
     from biped_controller.nodes.recorder_node import RecorderNode
     from biped_controller.nodes.replay_node import ReplayNode
+    from biped_planner.ros.runtime import ros_context, spin_until
 
     names = list(topics) if topics else sorted(read_topics(bag))
     if clock:
         names = [t for t in names if t != "/clock"]
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=[], domain_id=domain_id)
-    try:
+    with ros_context(domain_id=domain_id) as ctx:
         recorder = RecorderNode(context=ctx, parameter_overrides=[
             Parameter("output", value=str(out_dir)),
             Parameter("topics", value=names + (["/clock"] if clock else [])),
@@ -67,17 +64,14 @@ def replay_into_recorder(bag, out_dir, topics: Optional[Sequence[str]] = None, r
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(recorder)
         ex.add_node(player)
-        deadline = time.monotonic() + timeout_s
 
-        def full():
-            return all(recorder.message_counts().get(t, 0) >= n
-                       for t, n in player.player.published.items())
+        def full():           # the recorder holds everything the player handed out
+            counts = recorder.message_counts()
+            return (all(counts.get(t, 0) >= n for t, n in player.player.published.items())
+                    and (not clock or counts.get("/clock", 0) >= player.player.clock_published))
 
-        while time.monotonic() < deadline and not (player.done.is_set() and full()):
-            ex.spin_once(timeout_sec=0.02)
-        settle = time.monotonic() + 0.2                 # stragglers after the last publish
-        while time.monotonic() < settle:
-            ex.spin_once(timeout_sec=0.02)
+        spin_until(ex, lambda: player.done.is_set() and full(), timeout_s=timeout_s,
+                   period_s=0.02)
         result = player.result()
         result["recorded"] = dict(recorder.message_counts())
         result["out"] = str(recorder.bag_dir)
@@ -85,8 +79,6 @@ def replay_into_recorder(bag, out_dir, topics: Optional[Sequence[str]] = None, r
             ex.remove_node(n)
             n.destroy_node()
         return result
-    finally:
-        rclpy.shutdown(context=ctx)
 
 
 def lateness_ms(original, replayed, run: Dict,
