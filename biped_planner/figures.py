@@ -9,9 +9,11 @@ warm-started from its neighbours' optima, and the lowest converged cost is kept.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from pathlib import Path
 
+from .fileio import write_text_atomic
 from .gait import GaitSpec
 from .planner import Planner
 from .plots import plot_plan, plot_waist_family
@@ -77,10 +79,11 @@ def make_figures(out_dir, planner: Planner | None = None, weights=DEFAULT_WEIGHT
              "impulse_norm_nms": math.sqrt(sum(float(x) ** 2 for x in p.impulse_torques)),
              "iterations": p.iterations, "solve_time_s": p.solve_time_s} for p in plans]
     rows_extra = [("no impulse (Fig. 4)", no_impulse), ("W = 10 (Fig. 5)", with_impulse)]
-    with open(out / "summary.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    table = io.StringIO(newline="")
+    writer = csv.DictWriter(table, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text_atomic(out / "summary.csv", table.getvalue())
     lines = ["| W | converged | J | J_L | J_H | CoM height range (cm) | impulse norm (N m s) |",
              "|---:|:---:|---:|---:|---:|---:|---:|"]
     for r in rows:
@@ -91,6 +94,6 @@ def make_figures(out_dir, planner: Planner | None = None, weights=DEFAULT_WEIGHT
     for name, p in rows_extra:
         lines.append(f"| {name} | {p.cost:.4f} | {p.cost_continuous:.4f} | {p.cost_impulse:.4f} | "
                      f"{p.com_height_range_m * 100:.2f} |")
-    (out / "summary.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(out / "summary.md", "\n".join(lines) + "\n")
     files["summary_md"], files["summary_csv"] = out / "summary.md", out / "summary.csv"
     return {"files": files, "rows": rows, "no_impulse": no_impulse, "with_impulse": with_impulse}

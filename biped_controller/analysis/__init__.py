@@ -29,6 +29,7 @@ import json
 from pathlib import Path
 
 from biped_controller.bags.files import BagError, bag_files
+from biped_planner.fileio import write_text_atomic
 
 from . import metrics
 from .figures import FIGURES, draw_figures
@@ -72,6 +73,6 @@ def analyze_bag(bag_path, out_dir, *, model=None, frame_period_s: float = 0.1) -
                                     float(frame_period_s))
     rep = build_report(bag_path, bag, run, out, results, figures, skipped,
                        plans_evaluated=plan_from_msg is not None)
-    (out / "report.json").write_text(json.dumps(rep, indent=1, allow_nan=False))
-    (out / "report.md").write_text("\n".join(markdown_lines(rep)) + "\n")
+    write_text_atomic(out / "report.json", json.dumps(rep, indent=1, allow_nan=False))
+    write_text_atomic(out / "report.md", "\n".join(markdown_lines(rep)) + "\n")
     return rep

@@ -93,8 +93,9 @@ def _cmd_plan(args) -> int:
         f"{plan.com_height_range_m * 100:.2f} cm, "
         f"max |ankle torque| {plan.max_abs_ankle_torque:.2g} N m\n")
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(plan.to_json())
+        from biped_planner.fileio import write_text_atomic
+
+        write_text_atomic(args.json, plan.to_json())
         sys.stdout.write(f"  wrote {args.json}\n")
     if args.plot:
         from biped_planner.plots import plot_plan

@@ -23,6 +23,7 @@ import numpy as np
 
 from biped_controller.control.config import MODES, ControllerConfig
 from biped_planner import checks
+from biped_planner.fileio import write_text_atomic
 from biped_planner.gait import GaitSpec
 from biped_planner.model.joints import ACTUATED_JOINTS
 
@@ -325,8 +326,7 @@ def summary_lines(r: dict) -> list[str]:
 
 def write_json(r: dict, path) -> None:
     """Write the summary as JSON (the folder is created)."""
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(json.dumps(r, indent=1))
+    write_text_atomic(path, json.dumps(r, indent=1))
 
 
 def demo_environment():

@@ -17,7 +17,6 @@ bag from such a file.
 """
 from __future__ import annotations
 
-import os
 import threading
 import time
 from pathlib import Path
@@ -27,6 +26,7 @@ import yaml
 from mcap.writer import CompressionType, Writer
 
 from biped_planner import checks
+from biped_planner.fileio import write_text_atomic
 
 from . import definitions
 
@@ -331,11 +331,9 @@ class BagWriter:
                 self._mcap.finish()
             finally:
                 self._raw.close()
-            tmp = self.metadata_path.with_name("metadata.yaml.tmp")
-            tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info},
-                                          default_flow_style=False, sort_keys=False),
-                           encoding="utf-8")
-            os.replace(tmp, self.metadata_path)
+            write_text_atomic(self.metadata_path,
+                              yaml.safe_dump({"rosbag2_bagfile_information": info},
+                                             default_flow_style=False, sort_keys=False))
             return info
 
     def __enter__(self) -> "BagWriter":

@@ -27,6 +27,7 @@ from biped_controller.control.config import ControllerConfig
 from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
 from biped_controller.control.law import WalkingController
 from biped_planner import checks
+from biped_planner.fileio import write_text_atomic
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.joints import ACTUATED_JOINTS, ACTUATED_PHYSICAL, actuated_to_physical
 from biped_planner.model.params import load_params
@@ -234,8 +235,7 @@ class ControllerNode(Node):
         if self.summary_json:
             import json
 
-            with open(self.summary_json, "w") as fh:
-                json.dump(self.summary(), fh, indent=1)
+            write_text_atomic(self.summary_json, json.dumps(self.summary(), indent=1))
         return super().destroy_node()
 
 

@@ -38,6 +38,7 @@ from std_msgs.msg import Float64MultiArray, String
 from biped_controller.control.config import CONTROL_PERIOD_S
 from biped_controller.sim.plant import Plant, PlantConfig
 from biped_planner import checks
+from biped_planner.fileio import write_text_atomic
 from biped_planner.model.joints import ACTUATED_PHYSICAL, actuated_to_chain
 from biped_planner.model.urdf import biped_urdf
 from biped_planner.ros.messages import float64_array as _f64
@@ -191,8 +192,7 @@ class PlantNode(Node):
         """Write :meth:`summary` to the ``summary_json`` file."""
         import json
 
-        with open(self.summary_json, "w") as fh:
-            json.dump(self.summary(), fh, indent=1)
+        write_text_atomic(self.summary_json, json.dumps(self.summary(), indent=1))
 
     def _free_tick(self):
         if self.started and not self.plant.fallen:

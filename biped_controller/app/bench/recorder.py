@@ -329,7 +329,9 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     res = bench_recorder(a.rates, a.duration, a.joints, a.compression, a.out)
     if a.json:
-        Path(a.json).write_text(json.dumps(res, indent=2))
+        from biped_planner.fileio import write_text_atomic
+
+        write_text_atomic(a.json, json.dumps(res, indent=2))
     return 0 if res["sustained"] else 1
 
 
