@@ -11,11 +11,25 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Callable, Iterable, Sequence
+
+#: The exit code of every refusal of bad input.
+EXIT_BAD_INPUT = 2
 
 
 class FieldError(ValueError):
     """A bad value; the message starts with the field's name."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argparse parser whose errors are one line (``prog: error: ...``) and exit code 2,
+    without the usage block (``--help`` still shows it)."""
+
+    def error(self, message):
+        """Print ``message`` as one line and exit 2."""
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(EXIT_BAD_INPUT)
 
 
 def number(field: str, value, *, gt=None, ge=None, lt=None, le=None,

@@ -23,8 +23,13 @@ from typing import Callable, Iterator, Optional, Sequence
 
 import rclpy
 from rclpy.context import Context
+from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
+
+#: What rcl raises for ROS arguments it cannot parse (e.g. a trailing ``-p``).
+RCLError = _rclpy.RCLError
 
 #: Exit code of a node executable started with a bad parameter.
 EXIT_BAD_PARAMETER = 2
@@ -81,18 +86,66 @@ def executable_name(node_class) -> str:
     return re.sub(r"(?<!^)(?=[A-Z])", "_", node_class.__name__).lower()
 
 
+#: ROS arguments that take a value (a trailing one is refused before rcl logs its own error).
+_ROS_FLAGS_WITH_VALUE = ("-p", "--param", "-r", "--remap", "--params-file", "--log-level",
+                         "--log-file-name", "-e", "--enclave")
+
+
+def ros_arguments_error(args: Sequence[str]) -> Optional[str]:
+    """Why rcl would refuse these ROS arguments, as one line (None if we see no problem)."""
+    args = list(args)
+    if "--ros-args" not in args:
+        return None
+    tail = args[args.index("--ros-args") + 1:]
+    if tail and tail[-1] in _ROS_FLAGS_WITH_VALUE:
+        return f"--ros-args: {tail[-1]} needs a value (e.g. -p name:=value)"
+    return None
+
+
+def parameter_error(exc: Exception) -> str:
+    """One line naming the parameter, for rclpy's parameter exceptions (a value of the wrong
+    type: ``nodes: must be of type integer, got 'abc' (string)``) and for bad ROS arguments."""
+    text = str(exc)
+    wrong_type = re.match(r"Trying to set parameter '([^']*)' to '(.*)' of type '(\w+)', "
+                          r"expecting type '(?:Type\.)?(\w+)'", text)
+    if wrong_type:
+        name, value, got, want = wrong_type.groups()
+        return f"{name}: must be of type {want.lower()}, got {value!r} ({got.lower()})"
+    if isinstance(exc, ParameterException):
+        why, _, names = text.rpartition(": ")
+        return f"{names}: {why}" if why else text
+    why = re.sub(r"^failed to initialize rcl: ", "", text)
+    return f"--ros-args: {re.sub(r', at [^ ]*$', '', why)}"
+
+
 def run_node(node_class, args: Optional[Sequence[str]] = None, **node_kwargs) -> int:
     """Entry point of a node executable; returns its exit code.
 
     ``args``: the command line (default ``sys.argv``: ``--ros-args -p key:=value ...``).
-    Exit code: 2 for a bad parameter (one line ``<executable>: error: <why>``), else the
-    node's ``exit_code`` attribute if it has one (0 otherwise). A node with a ``finished()``
-    method (e.g. replay) ends when it returns True."""
-    with ros_context(sys.argv if args is None else args, signals=True) as context:
+    Exit code: 2 for bad ROS arguments or a bad parameter (one line ``<executable>: error:
+    <why>``, naming it: the node's constructor raises ValueError or OSError, or rclpy a
+    parameter exception), else the node's ``exit_code`` attribute if it has one (0
+    otherwise). A node with a ``finished()`` method (e.g. replay) ends when it returns True."""
+    executable = executable_name(node_class)
+    args = sys.argv if args is None else args
+    problem = ros_arguments_error(args)
+    if problem is not None:
+        sys.stderr.write(f"{executable}: error: {problem}\n")
+        return EXIT_BAD_PARAMETER
+    with contextlib.ExitStack() as stack:
+        try:
+            context = stack.enter_context(
+                ros_context(args, signals=True))
+        except RCLError as exc:                        # rcl_init refused the ROS arguments
+            sys.stderr.write(f"{executable}: error: {parameter_error(exc)}\n")
+            return EXIT_BAD_PARAMETER
         try:
             node = node_class(context=context, **node_kwargs)
         except (ValueError, OSError) as exc:
-            sys.stderr.write(f"{executable_name(node_class)}: error: {exc}\n")
+            sys.stderr.write(f"{executable}: error: {exc}\n")
+            return EXIT_BAD_PARAMETER
+        except ParameterException as exc:
+            sys.stderr.write(f"{executable}: error: {parameter_error(exc)}\n")
             return EXIT_BAD_PARAMETER
         spin_node_until(node, getattr(node, "finished", lambda: False))
         return int(getattr(node, "exit_code", 0))

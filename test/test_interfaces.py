@@ -1,0 +1,26 @@
+"""Message types from data resolve among the installed interface packages only: a bag's schema
+naming `this/msg/Foo` must not import the module `this` (it printed the Zen of Python)."""
+import subprocess
+import sys
+
+from biped_msgs.msg import GaitPlan
+from sensor_msgs.msg import JointState
+
+from biped_planner.ros.interfaces import message_class
+
+
+def test_installed_types_resolve():
+    assert message_class("biped_msgs/msg/GaitPlan") is GaitPlan
+    assert message_class("sensor_msgs/JointState") is JointState
+
+
+def test_names_from_data_never_import_other_modules():
+    code = ("import sys\n"
+            "from biped_planner.ros.interfaces import message_class\n"
+            "names = ['this/msg/Foo', 'antigravity/msg/Fly', 'os/msg/path', 'biped_msgs/msg/Nope',\n"
+            "         'biped_msgs/srv/GaitPlan', '../msg/X', 'a/b/c/d', '']\n"
+            "assert [message_class(n) for n in names] == [None] * len(names)\n"
+            "assert not {'this', 'antigravity'} & set(sys.modules), sorted(sys.modules)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "Zen of Python" not in r.stdout
