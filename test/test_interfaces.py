@@ -17,8 +17,9 @@ def test_installed_types_resolve():
 def test_names_from_data_never_import_other_modules():
     code = ("import sys\n"
             "from biped_planner.ros.interfaces import message_class\n"
-            "names = ['this/msg/Foo', 'antigravity/msg/Fly', 'os/msg/path', 'biped_msgs/msg/Nope',\n"
-            "         'biped_msgs/srv/GaitPlan', '../msg/X', 'a/b/c/d', '']\n"
+            "names = ['this/msg/Foo', 'antigravity/msg/Fly', 'os/msg/path',\n"
+            "         'biped_msgs/msg/Nope', 'biped_msgs/srv/GaitPlan', '../msg/X',\n"
+            "         'a/b/c/d', '']\n"
             "assert [message_class(n) for n in names] == [None] * len(names)\n"
             "assert not {'this', 'antigravity'} & set(sys.modules), sorted(sys.modules)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
