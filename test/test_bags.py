@@ -322,9 +322,10 @@ def test_truncated_file_is_reported_and_recover_saves_its_complete_chunks(live_b
             reader.deserialize(raw, conn.msgtype)
             n += 1
     assert n == saved
-    # a complete file recovers to itself
+    # a complete file is left alone: nothing to recover, nothing written
     again = recover(live_bag["mcap"], tmp_path / "copy")
     assert again.complete and again.saved_messages == summary.statistics.message_count
+    assert again.action == "nothing" and not (tmp_path / "copy").exists()
 
 
 # ----------------------------------------------------------------------------- replay

@@ -1,6 +1,13 @@
 """``biped replay BAG [--rate X] [--loop] [--start-offset S] [--topics T ...] [--clock]
 [--delay S] [--wait-for-subscribers N]``: play a bag into the graph ($ROS_DOMAIN_ID) with the
-replay node, print what was published."""
+replay node, print what was published.
+
+The bag and the arguments are checked before any ROS node starts (:func:`preflight`): a bag
+that is not there, not MCAP, unfinished, with a damaged summary or metadata.yaml, a topic not
+in it or a message type that does not import is one line and exit code 2 (the CLI turns the
+ValueError / OSError into that). A damaged chunk met while playing is skipped with a warning
+and the exit code is 1.
+"""
 from __future__ import annotations
 
 import argparse
@@ -8,8 +15,10 @@ import sys
 
 from rclpy.parameter import Parameter
 
+from biped_controller.bags.replay import Player
 from biped_controller.nodes.replay_node import ReplayNode
 from biped_planner.checks import arg_type, integer, number
+from biped_planner.ros.interfaces import message_class
 from biped_planner.ros.runtime import ros_context, spin_node_until
 
 
@@ -44,10 +53,26 @@ def overrides(a: argparse.Namespace) -> list[Parameter]:
     return out
 
 
+def preflight(a: argparse.Namespace) -> Player:
+    """Open the bag as the node will (summary verified, metadata.yaml read, topics and rate
+    checked) and check every played type imports; raises ValueError / OSError naming the
+    problem. No ROS here."""
+    player = Player(a.bag, rate=a.rate, loop=a.loop, start_offset_s=a.start_offset,
+                    topics=a.topics or None, clock=a.clock)
+    for topic in player.play_topics:
+        msg_type = player.topics[topic].type
+        if message_class(msg_type) is None:
+            raise ValueError(f"topic {topic}: message type {msg_type!r} does not import "
+                             f"(not an installed interface)")
+    return player
+
+
 def main(argv=None) -> int:
     """Play the bag until its end (or Ctrl-C); 0 when every message was played, 1 if the
-    playback failed. A bad bag or argument raises ValueError / OSError (the CLI: exit 2)."""
+    playback failed or skipped a damaged chunk. A bad bag or argument raises ValueError /
+    OSError before any node starts (the CLI: exit 2)."""
     a = parser().parse_args(argv)
+    preflight(a)
     with ros_context() as context:
         node = ReplayNode(context=context, parameter_overrides=overrides(a))
         spin_node_until(node, node.finished)           # destroy_node stops the playback
@@ -58,4 +83,12 @@ def main(argv=None) -> int:
     sys.stdout.write(f"replayed {sum(published.values())} messages from {node.player.path}\n")
     for topic, n in sorted(published.items()):
         sys.stdout.write(f"  {topic}: {n}\n")
+    skipped = node.player.skipped
+    if skipped:
+        for line in skipped:
+            sys.stderr.write(f"biped replay: warning: {line}\n")
+        sys.stderr.write(f"biped replay: warning: {len(skipped)} damaged chunk(s) skipped, "
+                         f"{node.player.skipped_messages} messages not played: the bag is "
+                         f"damaged (`biped bag check {a.bag}`)\n")
+        return 1
     return 0

@@ -6,18 +6,27 @@
 ``wall(t) = wall_start + (t - t_start) / rate`` with ``t_start = first log time + start_offset``.
 :func:`replay_qos` gives a topic's playback QoS from its ``offered_qos_profiles``.
 The node is :mod:`biped_controller.nodes.replay_node`.
+
+Nothing is played from data that was not verified: the summary only when its CRC passes
+(:func:`biped_controller.bags.check.read_summary`; a bag without a usable summary, or with an
+unreadable metadata.yaml, is a :class:`~.files.BagError` before anything is played), and each chunk
+only when it decompresses to its stated size and its CRC passes. A chunk that fails is skipped
+with a warning (``on_warning``; :attr:`Player.skipped`), never played as different data.
 """
 from __future__ import annotations
 
+import heapq
+import mmap
 import threading
 import time
 from typing import Callable, Dict, Iterable, Iterator, List, NamedTuple, Optional, Sequence, Tuple
 
-from mcap.reader import make_reader
+from mcap.records import Message
 
 from biped_planner import checks
 
-from .files import bag_file
+from .check import ChunkError, McapScan, indexed_message_count, read_indexed_chunk, read_summary
+from .files import bag_metadata
 from .writer import parse_qos_yaml
 
 
@@ -37,13 +46,14 @@ class PlaybackQos(NamedTuple):
 
 
 def read_topics(bag) -> Dict[str, TopicSpec]:
-    """Topics of a finished bag (from the MCAP summary). Raises ValueError for an unfinished
-    file (no summary): run ``biped bag recover`` on it first."""
-    path = bag_file(bag)
-    with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
-    if summary is None:
-        raise ValueError(f"{path} has no summary (recorder killed?): recover it first")
+    """Topics of a finished bag (from its verified MCAP summary). Raises :class:`~.files.BagError`
+    (a ValueError, one line) for a file without a usable summary (recorder killed? run
+    ``biped bag recover`` on it first) or a folder whose metadata.yaml does not read."""
+    bag_metadata(bag)                          # a broken metadata.yaml is refused, not ignored
+    return _topics(read_summary(bag)[0])
+
+
+def _topics(summary) -> Dict[str, TopicSpec]:
     counts = summary.statistics.channel_message_counts if summary.statistics else {}
     out: Dict[str, TopicSpec] = {}
     for cid, ch in summary.channels.items():
@@ -75,26 +85,99 @@ def replay_qos(profiles: Sequence[Dict], default_depth: int = 1000) -> PlaybackQ
 
 
 def iter_messages(bag, topics: Optional[Iterable[str]] = None,
-                  start_time: Optional[int] = None) -> Iterator[Tuple[str, int, bytes]]:
-    """(topic, log_time_ns, data) in log-time order (ties: file order)."""
-    path = bag_file(bag)
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        for _schema, channel, message in reader.iter_messages(
-                topics=list(topics) if topics is not None else None, starting_at=start_time,
-                log_time_order=True):
-            yield channel.topic, message.log_time, message.data
+                  start_time: Optional[int] = None,
+                  on_skip: Optional[Callable[[int, str, Optional[int]], None]] = None
+                  ) -> Iterator[Tuple[str, int, bytes]]:
+    """(topic, log_time_ns, data) in log-time order (ties: file order), every chunk checked.
+
+    A chunk that does not read or fails its CRC is skipped: ``on_skip(offset, line,
+    messages)`` is called (``line`` says which chunk, why, how many of the wanted messages it
+    held if its message index reads, else None); without ``on_skip`` it is a
+    :class:`ChunkError`. Never yields data that was not verified.
+    """
+    summary, path = read_summary(bag)
+    wanted = None if topics is None else set(topics)
+    ids = None if wanted is None else {cid for cid, ch in summary.channels.items()
+                                       if ch.topic in wanted}
+    stats = summary.statistics
+    t0 = stats.message_start_time if stats and stats.message_count else 0
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        if not summary.chunk_indexes:          # unchunked messages: the careful linear scan
+            yield from _scan_messages(path, wanted, start_time, on_skip)
+            return
+        chunks = sorted((ci for ci in summary.chunk_indexes
+                         if (start_time is None or ci.message_end_time >= start_time)
+                         and (ids is None or not ci.message_index_offsets
+                              or ids & set(ci.message_index_offsets))),
+                        key=lambda ci: (ci.message_start_time, ci.chunk_start_offset))
+        heap: List[Tuple[int, int, int, str, bytes]] = []
+        i = 0
+        while i < len(chunks) or heap:
+            # open every chunk that may hold a message before the earliest one queued
+            while i < len(chunks) and (not heap or chunks[i].message_start_time <= heap[0][0]):
+                index = chunks[i]
+                i += 1
+                try:
+                    records = read_indexed_chunk(mm, index)
+                except ChunkError as exc:
+                    n = indexed_message_count(mm, index, ids)
+                    line = (f"{path.name}: {exc}: skipped {'its' if n is None else n} "
+                            f"messages, log time {(index.message_start_time - t0) / 1e9:.3f}"
+                            f"..{(index.message_end_time - t0) / 1e9:.3f} s into the bag")
+                    if on_skip is None:
+                        raise ChunkError(f"bag: {line}") from None
+                    on_skip(index.chunk_start_offset, line, n)
+                    continue
+                for k, rec in enumerate(records):
+                    if not isinstance(rec, Message):
+                        continue
+                    ch = summary.channels.get(rec.channel_id)
+                    if ch is None or (wanted is not None and ch.topic not in wanted):
+                        continue
+                    if start_time is not None and rec.log_time < start_time:
+                        continue
+                    heapq.heappush(heap, (rec.log_time, index.chunk_start_offset, k, ch.topic,
+                                          rec.data))
+            if heap:
+                t, _offset, _k, topic, data = heapq.heappop(heap)
+                yield topic, t, data
+
+
+def _scan_messages(path, wanted, start_time, on_skip) -> Iterator[Tuple[str, int, bytes]]:
+    """The messages of a file without chunk indexes, read by :class:`McapScan` (every chunk
+    checked), sorted by log time."""
+    scan = McapScan(path)
+    out = []
+    for k, rec in enumerate(scan.records()):
+        if isinstance(rec, Message):
+            topic = scan.channels[rec.channel_id].topic
+            if (wanted is None or topic in wanted) and (start_time is None
+                                                         or rec.log_time >= start_time):
+                out.append((rec.log_time, k, topic, rec.data))
+    for drop in scan.dropped:
+        line = f"{path.name}: {drop.line()}: skipped"
+        if on_skip is None:
+            raise ChunkError(f"bag: {line}")
+        on_skip(drop.offset, line, drop.messages)
+    for t, _k, topic, data in sorted(out):
+        yield topic, t, data
 
 
 class Player:
-    """Plays a bag's messages on their recorded timing. ``run`` blocks until done or stopped."""
+    """Plays a bag's messages on their recorded timing. ``run`` blocks until done or stopped.
+
+    A damaged chunk is skipped with a warning: ``on_warning(line)`` (once per chunk, not once
+    per loop), and the line in :attr:`skipped`; :attr:`skipped_messages` counts what it held
+    (of the played topics, when its message index reads)."""
 
     def __init__(self, bag, rate: float = 1.0, loop: bool = False, start_offset_s: float = 0.0,
-                 topics: Optional[Iterable[str]] = None, clock: bool = False):
+                 topics: Optional[Iterable[str]] = None, clock: bool = False,
+                 on_warning: Optional[Callable[[str], None]] = None):
         rate = checks.number("rate", rate, gt=0)
         start_offset_s = checks.number("start_offset_s", start_offset_s, ge=0)
-        self.path = bag_file(bag)
-        self.topics = read_topics(self.path)
+        bag_metadata(bag)                      # a broken metadata.yaml is refused, not ignored
+        summary, self.path = read_summary(bag)
+        self.topics = _topics(summary)
         wanted = list(self.topics) if not topics else [t for t in topics if t in self.topics]
         if topics:
             missing = [t for t in topics if t not in self.topics]
@@ -114,10 +197,23 @@ class Player:
         # origin + (t - bag start - start offset) / rate; lets a reader measure the lateness
         self.origins_ns: List[int] = []
         self.position_ns: Optional[int] = None          # log time of the last message played
-        with open(self.path, "rb") as f:
-            stats = make_reader(f).get_summary().statistics
+        self.skipped: List[str] = []                    # one line per damaged chunk skipped
+        self.skipped_messages = 0
+        self._skipped_at: set = set()
+        self._on_warning = on_warning
+        stats = summary.statistics
         self.bag_start_ns = int(stats.message_start_time) if stats and stats.message_count else 0
         self.bag_end_ns = int(stats.message_end_time) if stats and stats.message_count else 0
+
+    def _skip(self, offset: int, line: str, messages: Optional[int]) -> None:
+        """A damaged chunk was skipped: warn once."""
+        if offset in self._skipped_at:
+            return
+        self._skipped_at.add(offset)
+        self.skipped.append(line)
+        self.skipped_messages += messages or 0
+        if self._on_warning is not None:
+            self._on_warning(line)
 
     def stop(self) -> None:
         """End :meth:`run` (from another thread) before the next message."""
@@ -158,7 +254,8 @@ class Player:
             self.origins_ns.append(time.time_ns())
             last_clock = None
             n = 0
-            for topic, t, data in iter_messages(self.path, self.play_topics, start_time=t_start):
+            for topic, t, data in iter_messages(self.path, self.play_topics, start_time=t_start,
+                                                on_skip=self._skip):
                 if not self._wait_until(wall0 + (t - t_start) / 1e9 / self.rate, now, sleep):
                     return dict(self.published)
                 if self.clock and publish_clock is not None and t != last_clock:

@@ -6,7 +6,9 @@ topic with the recorded QoS (reliability and durability of the offered_qos_profi
 depth for transient_local topics, ``queue_depth`` for volatile ones). With ``clock`` the node
 publishes rosgraph_msgs/Clock on /clock with the bag's log time of each message before it (the
 bag's own /clock, if any, is then not played). Playback runs on a thread of its own; the node
-exits when it is done (unless ``loop``).
+exits when it is done (unless ``loop``). A bag without a verified summary, or with a
+metadata.yaml that does not read, is refused when the node is made (one line, exit 2); a
+chunk that fails its CRC is skipped with a warning in the log (exit code 1), never played.
 
 Parameters
   bag                   bag folder or .mcap file (required)
@@ -56,7 +58,8 @@ class ReplayNode(Node):
                               or []) if t]
         self.player = Player(bag, rate=float(dp("rate", 1.0)), loop=bool(dp("loop", False)),
                              start_offset_s=float(dp("start_offset_s", 0.0)), topics=topics or None,
-                             clock=bool(dp("clock", False)))
+                             clock=bool(dp("clock", False)),
+                             on_warning=lambda line: self.get_logger().warning(line))
         self._delay_s = checks.number("delay_s", dp("delay_s", 0.0), ge=0)
         self._wait_subs = checks.integer("wait_for_subscribers", dp("wait_for_subscribers", 0),
                                          ge=0)
@@ -117,6 +120,10 @@ class ReplayNode(Node):
             self.get_logger().error(f"replay failed: {exc}")
         else:
             self.get_logger().info(f"published {sum(self.player.published.values())} messages")
+            if self.player.skipped:
+                self.get_logger().warning(
+                    f"skipped {len(self.player.skipped)} damaged chunk(s) "
+                    f"({self.player.skipped_messages} messages not played)")
         finally:
             self.done.set()
 
@@ -130,8 +137,8 @@ class ReplayNode(Node):
 
     @property
     def exit_code(self) -> int:
-        """0 after a complete playback, 1 if it failed."""
-        return 1 if self.error is not None else 0
+        """0 after a complete playback, 1 if it failed or skipped a damaged chunk."""
+        return 1 if self.error is not None or self.player.skipped else 0
 
     def stop(self) -> None:
         """Stop playing (waits up to 5 s for the playback thread)."""
@@ -140,10 +147,12 @@ class ReplayNode(Node):
             self._thread.join(timeout=5.0)
 
     def result(self) -> Dict:
-        """What was played: messages per topic, loops, the bag, the error (or None) and the
-        schedule (origins, bag start, start offset, rate)."""
+        """What was played: messages per topic, loops, the bag, the error (or None), the
+        damaged chunks skipped (one line each) and the schedule (origins, bag start, start
+        offset, rate)."""
         return {"published": dict(self.player.published), "loops": self.player.loops_done,
                 "bag": str(self.player.path), "error": repr(self.error) if self.error else None,
+                "skipped": list(self.player.skipped),
                 "origins_ns": list(self.player.origins_ns),
                 "bag_start_ns": self.player.bag_start_ns,
                 "start_offset_ns": self.player.start_offset_ns, "rate": self.player.rate}
