@@ -4,9 +4,10 @@ replay node, print what was published.
 
 The bag and the arguments are checked before any ROS node starts (:func:`preflight`): a bag
 that is not there, not MCAP, unfinished, with a damaged summary or metadata.yaml, a topic not
-in it or a message type that does not import is one line and exit code 2 (the CLI turns the
-ValueError / OSError into that). A damaged chunk met while playing is skipped with a warning
-and the exit code is 1.
+in it, or no topic of an installed message type is one line and exit code 2 (the CLI turns
+the ValueError / OSError into that); a topic whose type is not installed is skipped with a
+warning.
+A damaged chunk met while playing is skipped with a warning and the exit code is 1.
 """
 from __future__ import annotations
 
@@ -16,16 +17,14 @@ import sys
 from rclpy.parameter import Parameter
 
 from biped_controller.bags.replay import Player
-from biped_controller.nodes.replay_node import ReplayNode
-from biped_planner.checks import arg_type, integer, number
-from biped_planner.ros.interfaces import message_class
+from biped_controller.nodes.replay_node import ReplayNode, unknown_types
+from biped_planner.checks import OneLineParser, arg_type, integer, number
 from biped_planner.ros.runtime import ros_context, spin_node_until
 
 
 def parser() -> argparse.ArgumentParser:
     """The command's arguments (the replay node's parameters under their CLI names)."""
-    ap = argparse.ArgumentParser(prog="biped replay",
-                                 description="play a rosbag2 MCAP bag into the graph")
+    ap = OneLineParser(prog="biped replay", description="play a rosbag2 MCAP bag into the graph")
     ap.add_argument("bag", help="bag folder or .mcap file")
     ap.add_argument("--rate", type=arg_type(number, gt=0), default=1.0,
                     help="playback speed factor")
@@ -55,15 +54,15 @@ def overrides(a: argparse.Namespace) -> list[Parameter]:
 
 def preflight(a: argparse.Namespace) -> Player:
     """Open the bag as the node will (summary verified, metadata.yaml read, topics and rate
-    checked) and check every played type imports; raises ValueError / OSError naming the
-    problem. No ROS here."""
+    checked); raises ValueError / OSError naming the problem, also when no played topic has
+    an installed type (a topic of an unknown type alone is skipped, with a warning by the
+    node). No ROS here."""
     player = Player(a.bag, rate=a.rate, loop=a.loop, start_offset_s=a.start_offset,
                     topics=a.topics or None, clock=a.clock)
-    for topic in player.play_topics:
-        msg_type = player.topics[topic].type
-        if message_class(msg_type) is None:
-            raise ValueError(f"topic {topic}: message type {msg_type!r} does not import "
-                             f"(not an installed interface)")
+    unknown = unknown_types(player)
+    if player.play_topics and len(unknown) == len(player.play_topics):
+        raise ValueError(f"bag: no topic to play: no installed message type among "
+                         f"{', '.join(sorted(set(unknown.values())))}")
     return player
 
 

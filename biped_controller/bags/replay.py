@@ -205,6 +205,13 @@ class Player:
         self.bag_start_ns = int(stats.message_start_time) if stats and stats.message_count else 0
         self.bag_end_ns = int(stats.message_end_time) if stats and stats.message_count else 0
 
+    def drop_topics(self, names: Iterable[str]) -> None:
+        """Play these topics no more (e.g. their message type is not installed)."""
+        names = set(names)
+        self.play_topics = [t for t in self.play_topics if t not in names]
+        for t in names:
+            self.published.pop(t, None)
+
     def _skip(self, offset: int, line: str, messages: Optional[int]) -> None:
         """A damaged chunk was skipped: warn once."""
         if offset in self._skipped_at:

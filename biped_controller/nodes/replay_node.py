@@ -43,6 +43,12 @@ from biped_planner.ros.qos import playback_qos
 from biped_planner.ros.runtime import run_node
 
 
+def unknown_types(player: Player) -> Dict[str, str]:
+    """{topic: type} of the played topics whose message type is not installed."""
+    return {t: player.topics[t].type for t in player.play_topics
+            if message_class(player.topics[t].type) is None}
+
+
 class ReplayNode(Node):
     """Plays a bag back into the graph (see the module docstring)."""
     def __init__(self, node_name: str = "replay", **kwargs):
@@ -69,14 +75,19 @@ class ReplayNode(Node):
         if progress_period_s > 0:
             self.create_timer(progress_period_s, self._log_progress, clock=rclpy.clock.Clock())
 
+        unknown = unknown_types(self.player)
+        for topic, msg_type in unknown.items():        # skipped, one warning each
+            self.get_logger().warning(f"not playing {topic}: {msg_type} is not an installed "
+                                      f"message type")
+        self.player.drop_topics(unknown)
+        if not self.player.play_topics:
+            raise ValueError(f"bag: no topic to play ({len(unknown)} of unknown types)")
         self.publishers_by_topic = {}
         for topic in self.player.play_topics:
             spec = self.player.topics[topic]
-            cls = message_class(spec.type)
-            if cls is None:
-                raise ValueError(f"topic {topic}: message type {spec.type} does not import")
             self.publishers_by_topic[topic] = self.create_publisher(
-                cls, topic, playback_qos(*replay_qos(spec.offered_qos_profiles, depth)))
+                message_class(spec.type), topic,
+                playback_qos(*replay_qos(spec.offered_qos_profiles, depth)))
         self._clock_pub = (self.create_publisher(Clock, "/clock", QoSProfile(depth=max(1, depth)))
                            if self.player.clock else None)
         self.done = threading.Event()
