@@ -53,6 +53,8 @@ from mcap.records import (
 )
 from mcap.summary import Summary
 
+from biped_planner import checks
+
 from .files import MCAP_MAGIC, BagError, bag_file, bag_metadata
 
 #: Bytes of the footer record: opcode, length, summary start, summary offset start, CRC.
@@ -901,10 +903,9 @@ def _metadata_state(info: dict, src: Path, scan: McapScan) -> str:
 
 def main(argv=None) -> int:
     """``biped bag check BAG``: print the report; 0 healthy, 1 damaged, 2 not a bag."""
-    import argparse
     import sys
 
-    ap = argparse.ArgumentParser(prog="biped bag check",
+    ap = checks.OneLineParser(prog="biped bag check",
                                  description="report on a bag's MCAP file without changing it: "
                                              "chunks, CRCs, truncation, counts, metadata.yaml")
     ap.add_argument("bag", help="bag folder or .mcap file")

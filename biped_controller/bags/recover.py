@@ -34,6 +34,7 @@ from typing import Dict, List, NamedTuple, Optional, Tuple
 import yaml
 from mcap.records import Channel, Message, Schema
 
+from biped_planner import checks
 from biped_planner.fileio import write_text_atomic
 
 from .check import BagReport, Dropped, McapScan, check
@@ -339,10 +340,9 @@ def _result(report: BagReport, action: str, bag_dir: Path, saved: int, topics: D
 
 def main(argv=None) -> int:
     """``biped bag recover BAG [--out DIR] [--compression zstd|lz4|none]``."""
-    import argparse
     import sys
 
-    ap = argparse.ArgumentParser(prog="biped bag recover", description=__doc__.split("\n\n")[0])
+    ap = checks.OneLineParser(prog="biped bag recover", description=__doc__.split("\n\n")[0])
     ap.add_argument("bag", help="bag folder or .mcap file")
     ap.add_argument("--out", default=None, help="write the recovered bag here (default: in place)")
     ap.add_argument("--compression", default="zstd", choices=["zstd", "lz4", "none"])
