@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from biped_controller.analysis import FIGURES, analyze_bag
+from biped_controller.analysis import FIGURES, analyze_bag, summary_lines
 
 SHARE = Path(sys.prefix) / "share"
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
@@ -62,16 +62,17 @@ def ros2msg_schema(type_name: str) -> str:
     return text
 
 
-def write_bag(folder: Path, records, skip=()) -> Path:
-    """A rosbag2 folder (metadata.yaml + <folder>_0.mcap) of (topic, type_name, msg, t_ns)."""
-    from mcap.writer import Writer
+def write_bag(folder: Path, records, skip=(), compression: str = "zstd") -> Path:
+    """A rosbag2 folder (metadata.yaml + <folder>_0.mcap) of (topic, type_name, msg, t_ns),
+    written in the order given, in chunks of 1 MiB (mcap's default) with CRCs."""
+    from mcap.writer import CompressionType, Writer
     from rclpy.serialization import serialize_message
 
     folder.mkdir(parents=True)
     mcap_path = folder / f"{folder.name}_0.mcap"
     counts, types = {}, {}
     with open(mcap_path, "wb") as fh:
-        w = Writer(fh)
+        w = Writer(fh, compression=CompressionType[compression.upper()])
         w.start(profile="ros2", library="test_analysis")
         schemas, channels = {}, {}
         for topic, type_name, msg, t_ns in records:
@@ -332,6 +333,168 @@ def test_a_truncated_bag_keeps_what_was_recorded(report, tmp_path):
     assert len(rep["problems"]) == 1 and "read stopped after" in rep["problems"][0]
     assert 0 < rep["steps"] < STEPS and len(rep["figures"]) == len(FIGURES)
     assert rep["costs"]["complete_steps"] == rep["steps"]
+    # the terminal summary says so too, next to the numbers, not only report.md
+    lines = summary_lines(rep)
+    assert f"problem: {rep['problems'][0]}" in lines, lines
+    assert any("readable part" in line for line in lines), lines
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert md.count(rep["problems"][0]) == 2       # at the top and under Notes
+
+
+def test_biped_analyze_prints_the_truncation_and_exits_0(report, tmp_path):
+    """`biped analyze` on a truncated bag: the readable part is analysed (exit code 0) and
+    the truncation is in its stdout, not only in report.md."""
+    import subprocess
+
+    data = (Path(report[0]["files"][0])).read_bytes()
+    (tmp_path / "cut").mkdir()
+    (tmp_path / "cut" / "cut_0.mcap").write_bytes(data[: len(data) // 2])
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "analyze",
+                        str(tmp_path / "cut"), "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert f"problem: {rep['problems'][0]}" in r.stdout.splitlines(), r.stdout
+    assert "read stopped after" in r.stdout and "readable part" in r.stdout, r.stdout
+
+
+def _chunks(path: Path):
+    """[(start, end, {topic: messages})] of the chunks of a healthy MCAP file, in file order."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import SeekingReader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+
+    out = []
+    with open(path, "rb") as fh:
+        summary = SeekingReader(fh).get_summary()
+        for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            fh.seek(ci.chunk_start_offset + 1 + 8)          # opcode, record length
+            counts = {}
+            for r in breakup_chunk(Chunk.read(ReadDataStream(fh)), validate_crc=True):
+                if isinstance(r, Message):
+                    topic = summary.channels[r.channel_id].topic
+                    counts[topic] = counts.get(topic, 0) + 1
+            out.append((ci.chunk_start_offset, ci.chunk_start_offset + ci.chunk_length, counts))
+    return out
+
+
+@pytest.mark.parametrize("compression, where", [("zstd", "middle"), ("none", "first")])
+def test_a_corrupt_chunk_is_a_problem_and_the_rest_is_read(run, tmp_path, compression, where):
+    """One byte flipped mid-file: the chunk it is in fails its CRC check (or cannot be
+    decompressed), is skipped and said (report and terminal summary), and the analysis is
+    exactly that of the bag without that chunk's messages (not silently different numbers).
+    The first chunk also holds the schema and channel records: the summary's copies serve."""
+    _, recs, _ = run
+    bag = write_bag(tmp_path / "walk", recs, compression=compression)
+    mcap = bag / "walk_0.mcap"
+    data = bytearray(mcap.read_bytes())
+    chunks = _chunks(mcap)
+    k = len(chunks) // 2 if where == "middle" else 0     # that chunk, in its middle
+    assert len(chunks) >= 3, len(chunks)
+    data[sum(chunks[k][:2]) // 2] ^= 0xFF
+    mcap.write_bytes(bytes(data))
+    rep = analyze_bag(bag, tmp_path / "out")
+
+    lost = chunks[k][2]
+    (problem,) = rep["problems"]
+    assert problem.startswith(f"walk_0.mcap: chunk {k + 1} (bytes {chunks[k][0]}-"), problem
+    assert f"{sum(lost.values())} messages lost" in problem, (problem, lost)
+    assert ("fails its CRC check" in problem or "cannot be decompressed" in problem), problem
+    assert f"problem: {problem}" in summary_lines(rep)
+    assert (tmp_path / "out" / "report.md").read_text().count(problem) == 2
+    # the oracle: the same records without the messages of chunk k, written as a healthy bag
+    first = sum(sum(c.values()) for _, _, c in chunks[:k])
+    intact = recs[:first] + recs[first + sum(lost.values()):]
+    assert {t: sum(1 for r in recs[first:first + sum(lost.values())] if r[0] == t)
+            for t in lost} == lost                    # the chunk holds exactly those records
+    ref = analyze_bag(write_bag(tmp_path / "intact", intact), tmp_path / "out_intact")
+    assert ref["problems"] == []
+    paths = ("bag", "files", "out_dir", "figures", "problems")
+    assert {key: v for key, v in rep.items() if key not in paths} == \
+        {key: v for key, v in ref.items() if key not in paths}
+    assert [Path(f).name for f in rep["figures"]] == [Path(f).name for f in ref["figures"]]
+    assert 0 < rep["steps"] <= STEPS
+
+
+# ----------------------------------------------------------------------------- memory
+def _live_messages() -> int:
+    """Decoded messages alive now (mcap_ros2's message classes carry ``_full_text``; nested
+    messages, e.g. a header and its stamp, count one each)."""
+    import gc
+
+    return sum(1 for o in gc.get_objects() if hasattr(type(o), "_full_text"))
+
+
+def test_the_reader_is_a_generator_that_keeps_no_message(report):
+    """BagData.messages() yields one message at a time and keeps none of those it yielded."""
+    import inspect
+
+    from biped_controller.analysis.read import read_bag
+
+    bag = read_bag(Path(report[0]["files"][0]).parent)
+    stream = bag.messages()
+    assert inspect.isgenerator(stream)
+    assert bag.decoded == {}                         # nothing read before it is consumed
+    worst, n = 0, 0
+    for n, (_topic, _t, msg) in enumerate(stream, 1):
+        if n % 1000 == 0:
+            del msg
+            worst = max(worst, _live_messages())
+    assert n == sum(bag.decoded.values()) > 10_000 and worst > 0
+    # measured: 3 (the message just yielded, a JointCommand, its header and stamp: the
+    # generator's own reference until it is resumed; a WalkerState would be 11), whatever the
+    # bag's length
+    assert worst <= 12, worst
+    with pytest.raises(RuntimeError, match="read already"):
+        bag.messages()
+
+
+def test_the_run_data_holds_arrays_not_messages(run, monkeypatch, tmp_path):
+    """Building the run data streams the bag: the decoded messages alive while it reads do
+    not grow with the bag (a bag twice as long holds as many), and the run data is numpy
+    arrays and tuples of shared strings (one object per distinct text)."""
+    import mcap_ros2.decoder
+
+    from biped_controller.analysis.read import read_bag
+    from biped_controller.analysis.run import run_data
+
+    live = []
+    decoder_for = mcap_ros2.decoder.DecoderFactory.decoder_for
+
+    def counting(self, encoding, schema):              # every 1000th message: count them
+        dec = decoder_for(self, encoding, schema)
+
+        def decode(data):
+            decode.n += 1
+            if decode.n % 1000 == 0:
+                live.append(_live_messages())
+            return dec(data)
+
+        decode.n = 0
+        return decode
+
+    monkeypatch.setattr(mcap_ros2.decoder.DecoderFactory, "decoder_for", counting)
+    _, recs, _ = run
+    worst, rd = {}, None
+    for name, records in (("half", recs[: len(recs) // 2]), ("whole", recs)):
+        live.clear()
+        rd = None                                       # the half's plan message with it
+        rd = run_data(read_bag(write_bag(tmp_path / name, records)))
+        worst[name] = max(live)
+    # measured: 259 and 259: the plan message, kept (a GaitPlan, its 121 trajectory points and
+    # their durations: 250 objects), and the messages being decoded; before the streaming
+    # reader: 20 237 and 60 237 (every message of the topics read)
+    assert worst["whole"] <= 300 and worst["whole"] <= worst["half"] + 10, worst
+    for series in (rd.joints, rd.contact, rd.command, rd.walker, rd.chain):
+        n = len(series.stamp_ns)
+        for name, value in vars(series).items():
+            if isinstance(value, tuple):
+                assert len(value) == n and len({id(v) for v in value}) <= 3, name
+            else:
+                assert isinstance(value, np.ndarray) and value.dtype.kind in "ifb", name
+                assert len(value) == n, name
+    assert len(rd.plan_msgs) == 1                     # the one message kind kept: plans
 
 
 def test_not_a_bag(tmp_path):
@@ -446,3 +609,21 @@ def test_the_analysis_does_not_import_rclpy(report, tmp_path):
     bag = Path(report[0]["files"][0]).parent
     subprocess.run([sys.executable, "-c", code, str(bag), str(tmp_path / "out")], check=True,
                    timeout=300)
+
+
+def test_bench_memory_measures_biped_analyze_in_a_child(report, tmp_path):
+    """`biped bench memory --bag BAG` on an existing bag: the analysis's peak RSS, measured in
+    a child process (its figure is benchmark output, not checked here); not a bag: refused
+    before anything runs."""
+    from biped_controller.analysis import BagError
+    from biped_controller.app.bench.memory import bench_memory
+
+    lines = []
+    res = bench_memory(Path(report[0]["files"][0]).parent, print_fn=lines.append)
+    assert res["analyze_rc"] == 0 and res["analyze_peak_mib"] > 0, (res, lines)
+    assert res["recorder_peak_mib"] is None and res["steps"] is None     # not recorded here
+    assert len(lines) == 1 and "peak RSS" in lines[0], lines
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(BagError, match="no .mcap file"):
+        bench_memory(tmp_path / "empty", print_fn=lines.append)
+    assert len(lines) == 1

@@ -7,8 +7,10 @@ writes PNG figures (matplotlib, Agg canvas, no pyplot state), ``report.md`` and
 
 The package, in the order of the data (all times are header stamps, i.e. sim time):
 
-* :mod:`.read`: the bag's decoded messages (:class:`BagData`, :func:`read_bag`).
-* :mod:`.run`: the run data (:class:`~.run.RunData`): one series per topic
+* :mod:`.read`: the bag's decoded messages, streamed one at a time with every chunk's CRC
+  checked (:class:`BagData`, :func:`read_bag`).
+* :mod:`.run`: the run data (:class:`~.run.RunData`), built as the messages stream by (no
+  message kept but the plans): one series per topic
   (``/joint_states``, ``/biped/contact``, ``/biped/command``, ``/biped/walker_state``,
   ``/biped/gait_plan``), sorted by header stamp, and the chain coordinates of each joint state
   with the stance leg in force.
@@ -22,6 +24,9 @@ The package, in the order of the data (all times are header stamps, i.e. sim tim
 * :mod:`.report`: the report dict (report.json), ``report.md`` and the terminal summary.
 
 A missing topic skips what needs it; the report says what is missing and what was skipped.
+A damaged bag (a truncated file, a chunk that fails its CRC check) is analysed for what it
+holds: its readable part; the damage is a problem line of the report, at the top of
+``report.md`` and in :func:`summary_lines` (the terminal's summary).
 """
 from __future__ import annotations
 
@@ -48,17 +53,18 @@ def analyze_bag(bag_path, out_dir, *, model=None, frame_period_s: float = 0.1) -
     the CoM, the mass of the COT and the R/K_T^2 weights of J_L (default: the nominal model).
     frame_period_s: time between the frames of the stick figure (s).
     Returns the report (the content of report.json): "steps" (steps walked), "figures"
-    (written files), "skipped_figures" (name -> why), "missing_topics", ... . Raises
-    :class:`BagError` when the bag cannot be read at all."""
+    (written files), "skipped_figures" (name -> why), "missing_topics", "problems" (what
+    could not be read: a damaged bag is analysed for its readable part), ... . Raises
+    :class:`BagError` when the bag cannot be read at all (before out_dir is made)."""
+    bag = read_bag(bag_path)
+    run = run_data(bag)                  # streams the bag: its counts and problems are now known
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    bag = read_bag(bag_path)
     if model is None:
         from biped_planner.model.dynamics import default_model
 
         model = default_model()
     plan_from_msg = metrics.plan_reader()
-    run = run_data(bag)
     steps = metrics.steps(run)
     plans = metrics.plans(run, model, plan_from_msg)
     efforts = metrics.efforts(run)
@@ -68,7 +74,7 @@ def analyze_bag(bag_path, out_dir, *, model=None, frame_period_s: float = 0.1) -
         tracking=tracking, efforts=efforts,
         energy=metrics.energy(run, efforts, steps, plans, model),
         costs=metrics.costs(run, efforts, steps, plans, model))
-    present = {topic for topic, messages in bag.messages.items() if messages}
+    present = set(bag.decoded)
     figures, skipped = draw_figures(out, present, run, steps, plans, tracking, model,
                                     float(frame_period_s))
     rep = build_report(bag_path, bag, run, out, results, figures, skipped,

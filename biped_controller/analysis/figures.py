@@ -23,6 +23,7 @@ unless the title says physical. World frame: x forward from the start (the stanc
 """
 from __future__ import annotations
 
+import gc
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +48,9 @@ FIGURES = {
 }
 
 _NO_WORLD_POINTS = "no joint state with a known stance leg and stance foot position"
+#: States per CasADi map call of :func:`world_points` (each state is evaluated alone: the
+#: block size does not change a value).
+_WORLD_BLOCK = 10_000
 _STANCE_LEG_POINTS = [POINT_NAMES.index(p) for p in ("stance_foot", "stance_knee", "hip")]
 _SWING_LEG_POINTS = [POINT_NAMES.index(p) for p in ("hip", "swing_knee", "swing_foot")]
 _TORSO_POINTS = [POINT_NAMES.index(p) for p in ("hip", "head")]
@@ -75,10 +79,16 @@ def world_points(chain: ChainStates | None, model) -> WorldPoints | None:
     if not ok.any():
         return None
     idx = np.flatnonzero(ok)
-    q = chain.q_rad[idx]
     n = len(idx)
-    points = np.asarray(model.points.map(n)(q.T), float).reshape(2, n, len(POINT_NAMES))
-    com = np.asarray(model.com.map(n)(q.T), float).reshape(2, n)
+    points = np.empty((2, n, len(POINT_NAMES)))
+    com = np.empty((2, n))
+    # in blocks: one CasADi map over a 200-step walk's 120 000 states held ~100 MB at once
+    for a in range(0, n, _WORLD_BLOCK):
+        q = chain.q_rad[idx[a:a + _WORLD_BLOCK]]
+        m = len(q)
+        points[:, a:a + m] = np.asarray(model.points.map(m)(q.T), float).reshape(
+            2, m, len(POINT_NAMES))
+        com[:, a:a + m] = np.asarray(model.com.map(m)(q.T), float).reshape(2, m)
     offset_m = chain.stance_foot_x_m[idx]
     points[_X] += offset_m[:, None]
     com[_X] += offset_m
@@ -128,6 +138,9 @@ def draw_figures(out_dir, present, run: RunData, steps: Steps, plans: Plans,
         why = missing_topics[name]
         if why is None:
             why = draw[name](out / name)
+            # a Figure is a reference cycle (figure, canvas, axes, artists): collect it now,
+            # so that the next figure reuses its memory (a 200-step walk: tens of MB each)
+            gc.collect()
         if why is None:
             written.append(str(out / name))
         else:

@@ -44,7 +44,7 @@ def build_report(bag_path, bag: BagData, run: RunData, out_dir, results: RunMetr
     notes and problems, the figures, then the entries of each result.
 
     ``plans_evaluated``: whether the plans could be re-evaluated (``biped_msgs`` importable)."""
-    missing = [t for t in TOPICS if not bag.messages.get(t)]
+    missing = [t for t in TOPICS if not bag.decoded.get(t)]
     notes = [f"{t}: {'not decodable' if bag.counts.get(t) else 'not in the bag'}" for t in missing]
     if not plans_evaluated:
         notes.append("biped_msgs is not importable: the plan is not re-evaluated "
@@ -142,7 +142,8 @@ def _deg(x_rad):
 
 
 def summary_lines(rep: dict) -> list[str]:
-    """A few lines for a terminal (the CLI), from the report dict ``rep``."""
+    """A few lines for a terminal (the CLI), from the report dict ``rep``: the numbers, then
+    every problem (a damaged bag: the numbers are of its readable part), one line each."""
     if rep.get("fell"):
         fall = f", FELL at t = {_f(rep['fall']['time_s'], '.3f')} s: {rep['fall']['reason']}"
     else:
@@ -168,12 +169,21 @@ def summary_lines(rep: dict) -> list[str]:
                  f"{len(rep.get('skipped_figures', {}))} skipped")
     for t in rep.get("missing_topics", []):
         lines.append(f"missing: {t}")
+    problems = rep.get("problems", [])
+    if problems:
+        lines.append(f"{len(problems)} problem(s): the numbers above are of what could be read "
+                     "and evaluated (of a damaged bag: its readable part)")
+        lines += [f"problem: {p}" for p in problems]
     return lines
 
 
 def markdown_lines(rep: dict) -> list[str]:
     """The lines of report.md for the report dict ``rep``."""
     md = ["# Run analysis", "", f"Bag: `{rep['bag']}`", ""]
+    if rep["problems"]:
+        md += ([f"**{len(rep['problems'])} problem(s):** the analysis is of what could be read "
+                "and evaluated (of a damaged bag: its readable part)."]
+               + [f"- {p}" for p in rep["problems"]] + [""])
     tr = rep.get("time_range_s")
     if tr:
         md.append(f"Sim time {tr[0]:.3f} – {tr[1]:.3f} s ({rep['duration_s']:.3f} s).")

@@ -1,9 +1,14 @@
 """The run data: the time series of one bag's topics, and the chain states derived from them.
 
-:func:`run_data` builds a :class:`RunData` from a :class:`~.read.BagData` with one free
-function per topic (:func:`joint_series`, :func:`contact_series`, :func:`command_series`,
-:func:`walker_series`) and :func:`chain_states`. The results are plain frozen dataclasses of
-numpy arrays: they are not changed afterwards, and every metric and figure reads them.
+:func:`run_data` streams the messages of a :class:`~.read.BagData` (one at a time, none
+kept but the few plans) into one series per topic, then derives :func:`chain_states`. Each
+message becomes a row of per-topic columns as it arrives (``array.array`` of numbers, lists of
+shared strings): memory grows by the values a message carries, not by its decoded object
+(a 200-step demo bag: about half a million messages). The same per-topic functions take lists
+of messages (:func:`joint_series`, :func:`contact_series`, :func:`command_series`,
+:func:`walker_series`). The results are plain frozen dataclasses of numpy arrays (strings:
+tuples of shared ``str``): they are not changed afterwards, and every metric and figure reads
+them.
 
 Conventions:
 
@@ -25,6 +30,7 @@ Conventions:
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,7 +149,8 @@ class RunData:
     contact: ContactSeries | None       #: None: no ``/biped/contact``
     command: CommandSeries | None       #: None: no ``/biped/command``
     walker: WalkerSeries | None         #: None: no ``/biped/walker_state``
-    #: the decoded ``/biped/gait_plan`` messages (GaitPlan fields), in log-time order
+    #: the decoded ``/biped/gait_plan`` messages (GaitPlan fields), in log-time order: the only
+    #: messages kept (one per plan, not one per control tick)
     plan_msgs: tuple
     #: None: no joint states, or neither contact nor walker states for the stance leg
     chain: ChainStates | None
@@ -152,18 +159,41 @@ class RunData:
 
 
 def run_data(bag: BagData) -> RunData:
-    """The run data of a decoded bag: one series per topic and the chain states."""
-    joints, dropped = joint_series(bag.messages.get(T_JOINTS, []))
-    problems = []
-    if dropped:
-        problems.append(f"{T_JOINTS}: {dropped} message(s) without the joints {PHYSICAL_JOINTS}")
-    contact = contact_series(bag.messages.get(T_CONTACT, []))
-    walker = walker_series(bag.messages.get(T_WALKER, []))
-    plan_msgs = tuple(m for _, m in sorted(bag.messages.get(T_PLAN, []), key=_log_time))
-    command = command_series(bag.messages.get(T_COMMAND, []))
-    return RunData(joints=joints, contact=contact, command=command, walker=walker,
-                   plan_msgs=plan_msgs, chain=chain_states(joints, contact, walker),
-                   problems=tuple(problems))
+    """The run data of a bag: its messages streamed (:meth:`~.read.BagData.messages`, one at a
+    time) into one series per topic, and the chain states. No message is kept but the plans:
+    each is reduced to its row of the arrays as it arrives."""
+    builders = {T_JOINTS: _JointBuilder(), T_CONTACT: _ContactBuilder(),
+                T_COMMAND: _CommandBuilder(), T_WALKER: _WalkerBuilder()}
+    plans = []
+    for topic, log_time_ns, msg in bag.messages():
+        builder = builders.get(topic)
+        if builder is not None:
+            builder.add(msg)
+        elif topic == T_PLAN:
+            plans.append((log_time_ns, msg))
+    return _run_data(builders, plans)
+
+
+def joint_series(entries) -> tuple[JointSeries | None, int]:
+    """The joint states of ``entries`` ([(log_time_ns, JointState)]) and how many messages
+    were dropped because they do not name all PHYSICAL_JOINTS (or their positions do not
+    match the names)."""
+    return _built(_JointBuilder(), entries).series()
+
+
+def contact_series(entries) -> ContactSeries | None:
+    """The contact states of ``entries`` ([(log_time_ns, ContactState)]); None if empty."""
+    return _built(_ContactBuilder(), entries).series()
+
+
+def command_series(entries) -> CommandSeries | None:
+    """The commands of ``entries`` ([(log_time_ns, JointCommand)]); None if empty."""
+    return _built(_CommandBuilder(), entries).series()
+
+
+def walker_series(entries) -> WalkerSeries | None:
+    """The walker states of ``entries`` ([(log_time_ns, WalkerState)]); None if empty."""
+    return _built(_WalkerBuilder(), entries).series()
 
 
 def stamp_ns(msg) -> int:
@@ -172,83 +202,195 @@ def stamp_ns(msg) -> int:
     return int(s.sec) * 1_000_000_000 + int(s.nanosec)
 
 
-def joint_series(entries) -> tuple[JointSeries | None, int]:
-    """The joint states of ``entries`` ([(log_time_ns, JointState)]) and how many messages
-    were dropped because they do not name all PHYSICAL_JOINTS (or their positions do not
-    match the names)."""
-    ns, msgs = _sorted_unique(entries)
-    keep, pos, vel, has_vel = [], [], [], []
-    for k, m in enumerate(msgs):
+# ----------------------------------------------------------------------------- builders
+def _run_data(builders: dict, plans: list) -> RunData:
+    """The RunData of filled builders; each builder is dropped once its series is built (its
+    columns and the series' arrays are the same size: not all of both at once)."""
+    joints, dropped = builders.pop(T_JOINTS).series()
+    problems = []
+    if dropped:
+        problems.append(f"{T_JOINTS}: {dropped} message(s) without the joints {PHYSICAL_JOINTS}")
+    contact = builders.pop(T_CONTACT).series()
+    walker = builders.pop(T_WALKER).series()
+    plan_msgs = tuple(m for _, m in sorted(plans, key=_log_time))
+    command = builders.pop(T_COMMAND).series()
+    return RunData(joints=joints, contact=contact, command=command, walker=walker,
+                   plan_msgs=plan_msgs, chain=chain_states(joints, contact, walker),
+                   problems=tuple(problems))
+
+
+def _built(builder, entries):
+    for _, msg in entries:
+        builder.add(msg)
+    return builder
+
+
+class _Builder:
+    """The columns of one topic, appended one message at a time (``add``), then sorted by
+    stamp with one row per stamp (``series``).
+
+    Numbers go to ``array.array`` columns (8 bytes a value, no Python object per value);
+    strings to lists of shared strings (one object per distinct text, not per message)."""
+
+    #: column -> (array typecode, values per row)
+    COLUMNS: dict = {}
+    #: the columns of strings
+    TEXT: tuple = ()
+
+    def __init__(self):
+        self.stamp_ns = array("q")
+        self.columns = {name: array(code) for name, (code, _) in self.COLUMNS.items()}
+        self.text = {name: [] for name in self.TEXT}
+        self._strings: dict = {}
+
+    def row(self, msg, **values) -> None:
+        """Append the message's stamp and its values (numbers, sequences of numbers, str)."""
+        self.stamp_ns.append(stamp_ns(msg))
+        for name, value in values.items():
+            if name in self.text:
+                value = str(value)
+                self.text[name].append(self._strings.setdefault(value, value))
+            elif self.COLUMNS[name][1] == 1:
+                self.columns[name].append(value)
+            else:
+                self.columns[name].extend(value)
+
+    def rows(self) -> np.ndarray | None:
+        """The rows to keep, sorted by stamp, the first of each stamp (a re-sent lockstep state
+        or command carries the same stamp and content); None: no message."""
+        ns = np.frombuffer(self.stamp_ns, np.int64)
+        if not len(ns):
+            return None
+        order = np.argsort(ns, kind="stable")
+        keep = np.concatenate([[True], np.diff(ns[order]) != 0])
+        return order[keep]
+
+    def column(self, name, rows) -> np.ndarray:
+        """Column ``name`` at ``rows``: (n,) or (n, width), its dtype from the typecode."""
+        code, width = self.COLUMNS[name]
+        values = np.frombuffer(self.columns[name], _DTYPES[code])
+        if width != 1:
+            values = values.reshape(-1, width)
+        return values[rows]
+
+    def texts(self, name, rows) -> tuple:
+        """String column ``name`` at ``rows``."""
+        col = self.text[name]
+        return tuple(col[i] for i in rows)
+
+    def stamps(self, rows) -> dict:
+        """``stamp_ns`` and ``time_s`` of ``rows``."""
+        ns = np.frombuffer(self.stamp_ns, np.int64)[rows]
+        return {"stamp_ns": ns, "time_s": ns * 1e-9}
+
+
+_DTYPES = {"q": np.int64, "d": np.float64, "b": np.bool_}
+_N_PHYSICAL, _N_ACTUATED, _N_FORCE = len(PHYSICAL_JOINTS), len(ACTUATED_JOINTS), 2
+
+
+class _JointBuilder(_Builder):
+    COLUMNS = {"valid": ("b", 1), "position_rad": ("d", _N_PHYSICAL),
+               "velocity_rad_s": ("d", _N_PHYSICAL), "has_velocity": ("b", 1)}
+    _NONE = [math.nan] * _N_PHYSICAL
+
+    def add(self, m) -> None:
         names = list(m.name)
-        if any(n not in names for n in PHYSICAL_JOINTS) or len(m.position) != len(names):
-            continue
-        keep.append(k)
-        pos.append(_by_name(names, m.position, PHYSICAL_JOINTS))
-        has_vel.append(len(m.velocity) == len(names))
-        vel.append(_by_name(names, m.velocity, PHYSICAL_JOINTS) if has_vel[-1]
-                   else np.full(len(PHYSICAL_JOINTS), math.nan))
-    dropped = len(msgs) - len(keep)
-    if not keep:
-        return None, dropped
-    return JointSeries(stamp_ns=ns[keep], time_s=ns[keep] * 1e-9, position_rad=np.array(pos),
-                       velocity_rad_s=np.array(vel), has_velocity=np.array(has_vel)), dropped
+        valid = all(n in names for n in PHYSICAL_JOINTS) and len(m.position) == len(names)
+        has_vel = valid and len(m.velocity) == len(names)
+        self.row(m, valid=valid,
+                 position_rad=_by_name(names, m.position, PHYSICAL_JOINTS) if valid
+                 else self._NONE,
+                 velocity_rad_s=_by_name(names, m.velocity, PHYSICAL_JOINTS) if has_vel
+                 else self._NONE,
+                 has_velocity=has_vel)
+
+    def series(self) -> tuple[JointSeries | None, int]:
+        rows = self.rows()
+        if rows is None:
+            return None, 0
+        keep = rows[self.column("valid", rows)]
+        dropped = len(rows) - len(keep)
+        if not len(keep):
+            return None, dropped
+        return JointSeries(**self.stamps(keep), position_rad=self.column("position_rad", keep),
+                           velocity_rad_s=self.column("velocity_rad_s", keep),
+                           has_velocity=self.column("has_velocity", keep)), dropped
 
 
-def contact_series(entries) -> ContactSeries | None:
-    """The contact states of ``entries`` ([(log_time_ns, ContactState)]); None if empty."""
-    ns, msgs = _sorted_unique(entries)
-    if not msgs:
-        return None
-    n_axes = len(GROUND_FORCE_AXES)
-    force = np.array([list(m.ground_force)[:n_axes] if len(m.ground_force) >= n_axes
-                      else [math.nan] * n_axes for m in msgs], float)
-    return ContactSeries(stamp_ns=ns, time_s=ns * 1e-9,
-                         stance_leg=tuple(str(m.stance_leg) for m in msgs),
-                         step_index=np.array([int(m.step_index) for m in msgs]),
-                         ground_force_n=force,
-                         stance_foot_x_m=np.array([float(m.stance_foot_x_m) for m in msgs]),
-                         fallen=np.array([bool(m.fallen) for m in msgs]),
-                         fall_reason=tuple(str(m.fall_reason) for m in msgs))
+class _ContactBuilder(_Builder):
+    COLUMNS = {"step_index": ("q", 1), "ground_force_n": ("d", _N_FORCE),
+               "stance_foot_x_m": ("d", 1), "fallen": ("b", 1)}
+    TEXT = ("stance_leg", "fall_reason")
+
+    def add(self, m) -> None:
+        force = list(m.ground_force)
+        self.row(m, stance_leg=m.stance_leg, step_index=int(m.step_index),
+                 ground_force_n=[float(x) for x in force[:_N_FORCE]] if len(force) >= _N_FORCE
+                 else [math.nan] * _N_FORCE,
+                 stance_foot_x_m=float(m.stance_foot_x_m), fallen=bool(m.fallen),
+                 fall_reason=m.fall_reason)
+
+    def series(self) -> ContactSeries | None:
+        rows = self.rows()
+        if rows is None:
+            return None
+        return ContactSeries(**self.stamps(rows), stance_leg=self.texts("stance_leg", rows),
+                             step_index=self.column("step_index", rows),
+                             ground_force_n=self.column("ground_force_n", rows),
+                             stance_foot_x_m=self.column("stance_foot_x_m", rows),
+                             fallen=self.column("fallen", rows),
+                             fall_reason=self.texts("fall_reason", rows))
 
 
-def command_series(entries) -> CommandSeries | None:
-    """The commands of ``entries`` ([(log_time_ns, JointCommand)]); None if empty."""
-    ns, msgs = _sorted_unique(entries)
-    if not msgs:
-        return None
-    effort = np.array([_by_name(list(m.joint_names), m.effort, ACTUATED_PHYSICAL) for m in msgs])
-    impulse = np.array([_by_name(list(m.joint_names), m.switch_impulse, ACTUATED_PHYSICAL, 0.0)
-                        if len(m.switch_impulse) else np.zeros(len(ACTUATED_PHYSICAL))
-                        for m in msgs])
-    return CommandSeries(stamp_ns=ns, time_s=ns * 1e-9, effort_nm=effort,
-                         switch_impulse_nms=impulse,
-                         step_index=np.array([int(m.step_index) for m in msgs]))
+class _CommandBuilder(_Builder):
+    COLUMNS = {"effort_nm": ("d", _N_ACTUATED), "switch_impulse_nms": ("d", _N_ACTUATED),
+               "step_index": ("q", 1)}
+    _NO_IMPULSE = [0.0] * _N_ACTUATED
+
+    def add(self, m) -> None:
+        names = list(m.joint_names)
+        self.row(m, effort_nm=_by_name(names, m.effort, ACTUATED_PHYSICAL),
+                 switch_impulse_nms=_by_name(names, m.switch_impulse, ACTUATED_PHYSICAL, 0.0)
+                 if len(m.switch_impulse) else self._NO_IMPULSE,
+                 step_index=int(m.step_index))
+
+    def series(self) -> CommandSeries | None:
+        rows = self.rows()
+        if rows is None:
+            return None
+        return CommandSeries(**self.stamps(rows), effort_nm=self.column("effort_nm", rows),
+                             switch_impulse_nms=self.column("switch_impulse_nms", rows),
+                             step_index=self.column("step_index", rows))
 
 
-def walker_series(entries) -> WalkerSeries | None:
-    """The walker states of ``entries`` ([(log_time_ns, WalkerState)]); None if empty."""
-    ns, msgs = _sorted_unique(entries)
-    if not msgs:
-        return None
+class _WalkerBuilder(_Builder):
+    _ACTUATED = {"reference_rad": ("reference", "positions"),
+                 "position_rad": ("feedback", "positions"),
+                 "velocity_rad_s": ("feedback", "velocities"),
+                 "error_rad": ("error", "positions"), "effort_nm": ("output", "effort")}
+    COLUMNS = {**{name: ("d", _N_ACTUATED) for name in _ACTUATED}, "phase": ("d", 1),
+               "step_index": ("q", 1), "stride_m": ("d", 1), "period_s": ("d", 1),
+               "fallen": ("b", 1)}
+    TEXT = ("stance_leg", "mode", "reason")
 
-    def actuated(point, attr):
-        return np.array([_by_name(list(m.joint_names), getattr(getattr(m, point), attr),
-                                  ACTUATED_JOINTS) for m in msgs])
+    def add(self, m) -> None:
+        names = list(m.joint_names)
+        self.row(m, **{name: _by_name(names, getattr(getattr(m, point), attr), ACTUATED_JOINTS)
+                       for name, (point, attr) in self._ACTUATED.items()},
+                 phase=float(m.phase), step_index=int(m.step_index), stance_leg=m.stance_leg,
+                 stride_m=float(m.stride_m), period_s=float(m.period_s), fallen=bool(m.fallen),
+                 mode=m.mode, reason=m.reason)
 
-    return WalkerSeries(
-        stamp_ns=ns, time_s=ns * 1e-9,
-        reference_rad=actuated("reference", "positions"),
-        position_rad=actuated("feedback", "positions"),
-        velocity_rad_s=actuated("feedback", "velocities"),
-        error_rad=actuated("error", "positions"),
-        effort_nm=actuated("output", "effort"),
-        phase=np.array([float(m.phase) for m in msgs]),
-        step_index=np.array([int(m.step_index) for m in msgs]),
-        stance_leg=tuple(str(m.stance_leg) for m in msgs),
-        stride_m=np.array([float(m.stride_m) for m in msgs]),
-        period_s=np.array([float(m.period_s) for m in msgs]),
-        fallen=np.array([bool(m.fallen) for m in msgs]),
-        mode=tuple(str(m.mode) for m in msgs), reason=tuple(str(m.reason) for m in msgs))
+    def series(self) -> WalkerSeries | None:
+        rows = self.rows()
+        if rows is None:
+            return None
+        return WalkerSeries(
+            **self.stamps(rows), **{name: self.column(name, rows) for name in self._ACTUATED},
+            phase=self.column("phase", rows), step_index=self.column("step_index", rows),
+            stance_leg=self.texts("stance_leg", rows), stride_m=self.column("stride_m", rows),
+            period_s=self.column("period_s", rows), fallen=self.column("fallen", rows),
+            mode=self.texts("mode", rows), reason=self.texts("reason", rows))
 
 
 def chain_states(joints: JointSeries | None, contact: ContactSeries | None,
@@ -292,23 +434,11 @@ def _log_time(entry) -> int:
     return entry[0]
 
 
-def _sorted_unique(entries):
-    """(stamp_ns array, msgs) sorted by stamp, one message per stamp (the first: a re-sent
-    lockstep state or command carries the same stamp and content)."""
-    if not entries:
-        return np.zeros(0, np.int64), []
-    ns = np.array([stamp_ns(m) for _, m in entries], np.int64)
-    order = np.argsort(ns, kind="stable")
-    ns, msgs = ns[order], [entries[i][1] for i in order]
-    keep = np.concatenate([[True], np.diff(ns) != 0])
-    return ns[keep], [m for m, k in zip(msgs, keep, strict=True) if k]
-
-
-def _by_name(names, values, wanted, default=math.nan) -> np.ndarray:
-    """``values`` (parallel to ``names``) in the order of ``wanted``; ``default`` for a name
-    not given, and for all when the lengths differ."""
+def _by_name(names, values, wanted, default=math.nan) -> list:
+    """``values`` (parallel to ``names``) in the order of ``wanted``, as floats; ``default``
+    for a name not given, and for all when the lengths differ."""
     values = list(values)
     if len(values) != len(names):
-        return np.full(len(wanted), default)
+        return [default] * len(wanted)
     index = {n: i for i, n in enumerate(names)}
-    return np.array([float(values[index[n]]) if n in index else default for n in wanted])
+    return [float(values[index[n]]) if n in index else default for n in wanted]
