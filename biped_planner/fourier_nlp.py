@@ -25,6 +25,8 @@ request with the same (modes, impulse on/off, torso mode, node count).
 from __future__ import annotations
 
 import math
+import sys
+import threading
 import time
 from dataclasses import dataclass
 
@@ -300,13 +302,13 @@ class FourierTranscription:
         if self.solver_name == "sqpmethod":
             oracles = ("nlp_fg", "nlp_jac_fg", "nlp_grad")
 
-            def make(cache, exact, max_iter):
-                return _quiet(lambda: ca.nlpsol("fourier_sqp", "sqpmethod", nlp, dict(
+            def make(nlp, cache, exact, max_iter):
+                return ca.nlpsol("fourier_sqp", "sqpmethod", nlp, dict(
                     print_time=False, qpsol=opt.qpsol, qpsol_options=_qpsol_options(opt.qpsol),
                     cache=cache, max_iter=max_iter, tol_pr=opt.constraint_tol * 0.1, tol_du=opt.tol,
                     print_header=opt.verbose, print_iteration=opt.verbose, print_status=opt.verbose,
                     elastic_mode=opt.elastic_mode, error_on_fail=False,
-                    convexify_strategy="eigen-clip" if exact else "none")))
+                    convexify_strategy="eigen-clip" if exact else "none"))
 
             hessians = {"gauss-newton": hess_fn(H_gn), "exact": hess_fn(H_ex)}
         else:
@@ -315,12 +317,13 @@ class FourierTranscription:
                      "constr_viol_tol": opt.constraint_tol * 0.1, "max_iter": opt.max_iter * 10,
                      "sb": "yes", "mu_strategy": "adaptive"}
 
-            def make(cache, exact, max_iter):
+            def make(nlp, cache, exact, max_iter):
                 return ca.nlpsol("fourier_ipopt", "ipopt", nlp, dict(
                     print_time=False, cache=cache, ipopt=ipopt, error_on_fail=False))
 
             hessians = {"gauss-newton": hess_fn(H_gn, triu=True)}
-        probe = make({"nlp_hess_l": hessians["gauss-newton"]}, False, opt.max_iter)
+        probe = _quiet(lambda: make(nlp, {"nlp_hess_l": hessians["gauss-newton"]}, False,
+                                    opt.max_iter))
         shared = {name: probe.get_function(name) for name in oracles}
         self.compiled = False
         if opt.codegen:
@@ -330,25 +333,42 @@ class FourierTranscription:
             if compiled is not None:
                 shared, hessians = compiled, {k: v["nlp_hess_l"] for k, v in compiled_h.items()}
                 self.compiled = True
-
-        def cache(kind):
-            return dict(shared, nlp_hess_l=hessians[kind])
-
-        mode = opt.hessian if self.solver_name == "sqpmethod" else "gauss-newton"
-        if mode == "hybrid":
-            # Gauss-Newton iterations first (robust from far), then the modelled Hessian
-            self.stages = [(make(cache("gauss-newton"), False, opt.gauss_newton_iterations),
-                            "gauss-newton"),
-                           (make(cache("exact"), True, opt.max_iter), "exact")]
-            self.fallback = make(cache("gauss-newton"), False, opt.max_iter)
-        else:
-            self.stages = [(make(cache(mode), mode == "exact", opt.max_iter), mode)]
-            self.fallback = None
-        self.solver = self.stages[-1][0]
+        # The solvers are made anew for every solve (see new_solvers), from this NLP function
+        # (not the expressions: no symbolic work after the build) and these oracles.
+        self._nlp_fn = ca.Function("nlp", [x, p], [self.f_expr, self.g_expr], ["x", "p"],
+                                   ["f", "g"])
+        self._make = make
+        self._oracles = {kind: dict(shared, nlp_hess_l=h) for kind, h in hessians.items()}
+        self._mode = opt.hessian if self.solver_name == "sqpmethod" else "gauss-newton"
+        self.new_solvers()                       # made once here: a bad option fails the build
         # f, grad f, g, jac g in one call, for our own first-order check after a solve
         self.jac_fg_fn = shared["nlp_jac_fg"] if "nlp_jac_fg" in shared else ca.Function(
             "fourier_jac_fg", [x, p],
             [self.f_expr, ca.gradient(self.f_expr, x), self.g_expr, ca.jacobian(self.g_expr, x)])
+
+    def new_solvers(self) -> tuple[list, object]:
+        """Fresh solver instances: ``(stages, fallback)``, stages ``[(solver, hessian kind)]``.
+
+        Made for every :meth:`solve` (~1 ms with the compiled oracles): a CasADi solver keeps
+        state from one call to the next in its memory (qpOASES hot-starts each QP from the
+        previous call's working set), so one solver reused across requests made a request's
+        result depend on the requests before it (a failed, extreme request left a working set
+        that made the next valid request fail). With new instances a solve depends only on its
+        own start, parameters and multipliers.
+        """
+        opt, make, nlp, oracles = self.options, self._make, self._nlp_fn, self._oracles
+
+        def build():
+            if self._mode == "hybrid":
+                # Gauss-Newton iterations first (robust from far), then the modelled Hessian
+                stages = [(make(nlp, oracles["gauss-newton"], False, opt.gauss_newton_iterations),
+                           "gauss-newton"),
+                          (make(nlp, oracles["exact"], True, opt.max_iter), "exact")]
+                return stages, make(nlp, oracles["gauss-newton"], False, opt.max_iter)
+            return [(make(nlp, oracles[self._mode], self._mode == "exact", opt.max_iter),
+                     self._mode)], None
+
+        return _quiet(build)
 
     # ------------------------------------------------------------------ numbers
     def parameters(self, spec: GaitSpec, swing: SwingPath, fscale: float) -> np.ndarray:
@@ -381,19 +401,20 @@ class FourierTranscription:
         """Solve from x0 (and multipliers, if given). With the hybrid Hessian: Gauss-Newton
         iterations, then the modelled exact Hessian from there; if that stage fails, the
         Gauss-Newton solver continues from the first stage's point."""
+        stages, fallback = self.new_solvers()
         total_time, total_iter = 0.0, 0
         out, start = None, (x0, lam_x0, lam_g0)
-        for i, (solver, _kind) in enumerate(self.stages):
+        for i, (solver, _kind) in enumerate(stages):
             out = self._run(solver, p, *start)
             total_time += out.solve_time_s
             total_iter += max(out.iterations, 0)
             if self.converged(out):
                 break
-            if i + 1 < len(self.stages):
+            if i + 1 < len(stages):
                 first = out
                 start = (out.x, out.lam_x, out.lam_g)
-        if self.fallback is not None and not self.converged(out):
-            out = self._run(self.fallback, p, first.x, first.lam_x, first.lam_g)
+        if fallback is not None and not self.converged(out):
+            out = self._run(fallback, p, first.x, first.lam_x, first.lam_g)
             total_time += out.solve_time_s
             total_iter += max(out.iterations, 0)
         out.solve_time_s, out.iterations = total_time, total_iter
@@ -408,7 +429,7 @@ class FourierTranscription:
             args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
         t0 = time.perf_counter()
         try:
-            sol = solver(**args)
+            sol = solver(**args) if self.options.verbose else _quiet(lambda: solver(**args))
         except RuntimeError as exc:                 # a solver that throws is a failed attempt
             return SolveOutcome(np.asarray(x0, float), np.zeros(self.nx), np.zeros(len(self.lbg)),
                                 0, f"exception: {str(exc).splitlines()[-1][:200]}",
@@ -423,9 +444,12 @@ class FourierTranscription:
         lam_g = np.asarray(sol["lam_g"], float).ravel()
         g = np.asarray(sol["g"], float).ravel()
         # our own first-order check (sqpmethod can stop at iteration 0 and report success)
-        _, grad, _, jac = self.jac_fg_fn(x, p)
-        grad, jac = np.asarray(grad, float).ravel(), np.asarray(jac, float)
-        stationarity = float(np.max(np.abs(grad + jac.T @ lam_g + lam_x)))
+        try:
+            _, grad, _, jac = self.jac_fg_fn(x, p)
+            grad, jac = np.asarray(grad, float).ravel(), np.asarray(jac, float)
+            stationarity = float(np.max(np.abs(grad + jac.T @ lam_g + lam_x)))
+        except RuntimeError:                        # not evaluable at x (the VM's linear solve)
+            stationarity = math.inf
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(g))):
             stationarity = math.inf
         return SolveOutcome(x=x, lam_x=lam_x, lam_g=lam_g,
@@ -449,17 +473,41 @@ def _qpsol_options(name: str) -> dict:
             else {"error_on_fail": False})
 
 
-def _quiet(make):
-    """Run ``make()`` with the C-level stdout silenced (qpOASES prints a banner)."""
-    import os
-    import sys
+class _MutedThreads:
+    """``sys.stdout`` while :func:`_quiet` runs somewhere: what the muted threads write is
+    dropped, every other thread's output passes through to the stream it replaced."""
 
-    sys.stdout.flush()
-    saved = os.dup(1)
+    def __init__(self, target):
+        self.target = target
+
+    def write(self, text):
+        if threading.get_ident() in _MUTED:
+            return len(text)
+        return self.target.write(text)
+
+    def __getattr__(self, name):
+        return getattr(self.target, name)
+
+
+_MUTED: set[int] = set()
+_MUTED_LOCK = threading.Lock()
+
+
+def _quiet(make):
+    """Run ``make()`` with what CasADi prints from this thread dropped (qpOASES prints a
+    banner for every new solver and its errors on every failed QP; CasADi sends them to
+    ``sys.stdout``). Other threads' output is untouched (e.g. the demo's line per step)."""
+    if sys.stdout is None:                       # no stdout at all: nothing to mute
+        return make()
+    me = threading.get_ident()
+    with _MUTED_LOCK:
+        if not isinstance(sys.stdout, _MutedThreads):
+            sys.stdout = _MutedThreads(sys.stdout)
+        _MUTED.add(me)
     try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
-            return make()
+        return make()
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        with _MUTED_LOCK:
+            _MUTED.discard(me)
+            if not _MUTED and isinstance(sys.stdout, _MutedThreads):
+                sys.stdout = sys.stdout.target

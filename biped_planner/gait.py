@@ -17,8 +17,12 @@ from . import checks
 
 METHODS = ("fourier-sqp", "fourier-ipopt", "collocation")
 TORSO_MODES = ("exact", "linear")
-#: The most Fourier modes a request may ask for.
-MAX_MODES = 8
+#: The most Fourier modes a request may ask for. Each new (modes, impulse, torso, method)
+#: structure is built and compiled to C once: measured here (2 cores, shared) 111-135 s for
+#: modes 1 and 4 with an empty cache, 4.4 s for modes 3 from the cache; modes 1-4 converge
+#: (test_planner.py plans each). A request for 8 (issue 9: compiled for 120 s, then failed)
+#: is refused at validation, as is anything above 4.
+MAX_MODES = 4
 #: The fewest Chebyshev-Lobatto intervals of the torso BVP.
 MIN_NODES = 8
 #: The SQP's Hessian: Gauss-Newton, the modelled exact one, or Gauss-Newton first then exact.

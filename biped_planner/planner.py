@@ -18,7 +18,7 @@ import numpy as np
 from .fourier_nlp import P_FSCALE, FourierTranscription, SolveOutcome, is_converged
 from .gait import GaitSpec, GaitSpecError, PlannerOptions
 from .model.dynamics import BipedModel, default_model
-from .plan import Multipliers, Plan
+from .plan import Multipliers, Plan, evaluator_for
 from .trajectory import SwingPath
 
 __all__ = ["plan_gait", "Planner", "GaitSpec", "GaitSpecError", "PlannerOptions", "Plan"]
@@ -27,7 +27,15 @@ __all__ = ["plan_gait", "Planner", "GaitSpec", "GaitSpecError", "PlannerOptions"
 class Planner:
     """Keeps built transcriptions (one per problem structure) and the last plan for warm starts.
 
-    Thread-safe for sequential use from one worker; builds are serialised by a lock.
+    What a solve depends on: the request, and a warm start only from a *successful* plan of
+    the same step geometry (its multipliers and objective scale only for the very same
+    request). A failed or extreme request leaves nothing behind: the solvers are made anew
+    for every solve (:meth:`FourierTranscription.new_solvers`), so after any sequence of
+    requests a request gives the same plan as on a fresh Planner with the same last plan.
+
+    Threads: :meth:`build` may run in one thread (a new structure: graph and C compile, up to
+    minutes) while :meth:`plan` runs in another for structures already built; each structure
+    is built once (a lock per structure), and a plan never waits for another structure's build.
     """
 
     def __init__(self, model: BipedModel | None = None, options: PlannerOptions | None = None,
@@ -36,40 +44,97 @@ class Planner:
         self.options = (options or PlannerOptions()).validated()
         self.progress = progress
         self._transcriptions: dict[tuple, FourierTranscription] = {}
-        self._lock = threading.Lock()
+        self._built: set[tuple] = set()
+        self._build_locks: dict[tuple, threading.Lock] = {}
+        self._lock = threading.Lock()             # guards the dicts above, never held in a build
         self.last_plan: Plan | None = None
+
+    def validate(self, spec: GaitSpec) -> GaitSpec:
+        """``spec`` checked for this planner's robot (every field, and a swing path that
+        exists for it); raises GaitSpecError naming the field. Returns the spec."""
+        spec = spec.validated(self.model.params.leg_length_m)
+        self._swing(spec)
+        return spec
+
+    @staticmethod
+    def _swing(spec: GaitSpec) -> SwingPath:
+        try:
+            return SwingPath.make(spec.stride_m, spec.period_s, spec.swing_height_m,
+                                  spec.touchdown_speed_mps)
+        except ValueError as exc:
+            raise GaitSpecError(str(exc)) from None
+
+    @staticmethod
+    def structure(spec: GaitSpec) -> tuple:
+        """The problem structure that serves ``spec`` (what one build is for): modes, impulse
+        on/off, torso mode and solver; a collocation request needs its Fourier structure and
+        the collocation NLP."""
+        solver = "ipopt" if spec.method == "fourier-ipopt" else "sqpmethod"
+        key = (spec.modes, spec.use_impulse, spec.torso, solver)
+        return ("collocation", spec.use_impulse, key) if spec.method == "collocation" else key
+
+    def is_built(self, spec: GaitSpec) -> bool:
+        """True when ``spec``'s structure is built: :meth:`plan` will not build anything."""
+        with self._lock:
+            return self.structure(spec) in self._built
+
+    def build(self, spec: GaitSpec) -> float:
+        """Build what ``spec``'s structure needs (the NLP, its compiled functions, the plan
+        evaluator; for collocation also the collocation NLP), once. Returns the build time
+        spent now (s, 0 when built before). Safe to call while another thread plans."""
+        key = self.structure(spec)
+        with self._lock:
+            if key in self._built:
+                return 0.0
+        t0 = time.perf_counter()
+        if spec.method == "collocation":
+            from .collocation import DEFAULT_INTERVALS, transcription_for  # imports lazily
+
+            self.build(spec.replace(method="fourier-sqp"))
+            transcription_for(self.model, DEFAULT_INTERVALS, spec.use_impulse, self.options,
+                              progress=self.progress)
+        else:
+            tr, _ = self.transcription(spec)
+            evaluator_for(self.model, spec.modes, tr.n_cheb)
+        with self._lock:
+            self._built.add(key)
+        return time.perf_counter() - t0
 
     def transcription(self, spec: GaitSpec) -> tuple[FourierTranscription, float]:
         """The NLP for the spec's structure (modes, impulse on/off, torso mode, solver), built on
         first use; returns it and the build time spent now (s, 0 when it was built before)."""
-        solver = "sqpmethod" if spec.method == "fourier-sqp" else "ipopt"
-        key = (spec.modes, spec.use_impulse, spec.torso, solver)
+        key = self.structure(spec.replace(method="fourier-sqp") if spec.method == "collocation"
+                             else spec)
         with self._lock:
-            if key not in self._transcriptions:
-                t0 = time.perf_counter()
-                self._transcriptions[key] = FourierTranscription(
-                    self.model, spec.modes, spec.use_impulse, spec.torso, self.options, solver,
-                    progress=self.progress)
-                return self._transcriptions[key], time.perf_counter() - t0
-            return self._transcriptions[key], 0.0
+            if key in self._transcriptions:
+                return self._transcriptions[key], 0.0
+            key_lock = self._build_locks.setdefault(key, threading.Lock())
+        with key_lock:                            # one build per structure
+            with self._lock:
+                if key in self._transcriptions:   # built by another thread meanwhile
+                    return self._transcriptions[key], 0.0
+            t0 = time.perf_counter()
+            tr = FourierTranscription(self.model, spec.modes, spec.use_impulse, spec.torso,
+                                      self.options, key[3], progress=self.progress)
+            with self._lock:
+                self._transcriptions[key] = tr
+            return tr, time.perf_counter() - t0
 
     def plan(self, spec: GaitSpec, warm_start: Plan | None = None, use_last: bool = True) -> Plan:
         """Plan one periodic step for ``spec``: validated first (GaitSpecError names a bad
         field), then solved from ``warm_start`` (or the last converged plan, with ``use_last``)
         when its step geometry is the same, else from the default guess, with the multi-starts
         after a failure. Returns a Plan; ``success`` is our own check (feasible and stationary),
-        not the solver's word."""
+        not the solver's word. A start at which the step cannot even be evaluated (e.g. a
+        period so short that the torso's Newton steps overflow) is a failed attempt."""
         spec = spec.validated(self.model.params.leg_length_m)
         if spec.method == "collocation":
             from .collocation import plan_collocation  # the cross-check; imports lazily
             fourier = self.plan(spec.replace(method="fourier-sqp"), warm_start, use_last)
             return plan_collocation(spec, fourier, self.model, self.options)
-        try:
-            swing = SwingPath.make(spec.stride_m, spec.period_s, spec.swing_height_m,
-                                   spec.touchdown_speed_mps)
-        except ValueError as exc:
-            raise GaitSpecError(str(exc)) from None
-        tr, build_time = self.transcription(spec)
+        swing = self._swing(spec)
+        build_time = self.build(spec)
+        tr, _ = self.transcription(spec)
         if warm_start is None and use_last:
             warm_start = self.last_plan
         starts = self._starts(tr, spec, warm_start)
@@ -80,7 +145,9 @@ class Planner:
             if lam is not None:                     # same problem: keep its objective scaling
                 p[P_FSCALE] = lam.objective_scale
             else:
-                ev0 = tr.evaluate(x0, p)
+                ev0 = _evaluate(tr, x0, p)
+                if ev0 is None:                     # not even evaluable here: next start
+                    continue
                 j0 = float(ev0["J_L"].item() + ev0["J_H"].item())
                 p[P_FSCALE] = 1.0 / max(j0, 1e-6) if math.isfinite(j0) else 1.0
             outcome = tr.solve(x0, p, *((lam.lam_x, lam.lam_g) if lam else (None, None)))
@@ -88,8 +155,16 @@ class Planner:
             iterations += max(outcome.iterations, 0)
             if self._converged(outcome):
                 break
-        plan = self._make_plan(tr, spec, swing, p, outcome, total_time, build_time, iterations,
-                               attempts)
+        plan = None
+        if outcome is not None:
+            plan = self._make_plan(tr, spec, swing, p, outcome, total_time, build_time,
+                                   iterations, attempts)
+        if plan is None:
+            plan = Plan(spec=spec, success=False, swing=swing, build_time_s=build_time,
+                        solve_time_s=total_time, iterations=iterations, model=self.model,
+                        message=(f"no converged plan after {attempts} start(s): the step "
+                                 f"cannot be evaluated (the solver's point or every start "
+                                 f"gives non-finite numbers)"))
         if plan.success:
             self.last_plan = plan
         return plan
@@ -122,8 +197,11 @@ class Planner:
         return is_converged(out, self.options)
 
     def _make_plan(self, tr, spec, swing, p, out, solve_time, build_time, iterations,
-                   attempts) -> Plan:
-        ev = tr.evaluate(out.x, p)
+                   attempts) -> Plan | None:
+        """The plan of a solver outcome (None when the step cannot be evaluated at its x)."""
+        ev = _evaluate(tr, out.x, p)
+        if ev is None:
+            return None
         J_L, J_H = float(ev["J_L"].item()), float(ev["J_H"].item())
         force = ev["force"]
         ok = self._converged(out)
@@ -157,6 +235,15 @@ class Planner:
         plan.com_height_range_m = float(com_z.max() - com_z.min())
         plan.multipliers = Multipliers(out.lam_x, out.lam_g, float(p[P_FSCALE]))
         return plan
+
+
+def _evaluate(tr: FourierTranscription, x, p) -> dict | None:
+    """The pipeline at x, or None where it cannot be evaluated (CasADi raises: the torso
+    BVP's linear solve gets non-finite numbers, e.g. at t_f = 1e-7 s from a perturbed start)."""
+    try:
+        return tr.evaluate(x, p)
+    except RuntimeError:
+        return None
 
 
 def _worst_constraint(tr, g) -> str:

@@ -1,5 +1,5 @@
-"""Node behaviours: superseded requests, markers, safe mode, free-running plant, gait
-adjustment, bad parameters."""
+"""Node behaviours: requests queued behind a solve (latest, fifo), markers, safe mode,
+free-running plant, gait adjustment, bad parameters."""
 import subprocess
 import sys
 
@@ -29,32 +29,41 @@ def test_gait_adjuster_requests_a_replan_only_for_a_persistent_deviation():
     assert adj.on_touchdown(wanted[1], wanted[0]) is None
 
 
-def test_a_request_queued_behind_a_solve_is_superseded_by_the_next(ros):
-    """While the planner solves one request, a second one queued behind it is answered
-    "superseded" as soon as a third arrives; the first and the third are solved."""
+@pytest.mark.parametrize("policy", ["latest", "fifo"])
+def test_requests_queued_behind_a_solve_by_policy(ros, policy):
+    """While the planner solves one request, two more arrive. latest: the second is answered
+    "superseded" as soon as the third arrives; the first and the third are solved. fifo: all
+    three are solved, in the order they arrived. Either way: one answer per request."""
     import rclpy
     from biped_msgs.msg import GaitPlan, GaitRequest
+    from rclpy.parameter import Parameter
 
-    from biped_planner.nodes.planner_node import PlannerNode
-    from biped_planner.ros.qos import RELIABLE
+    from biped_planner.nodes.planner_node import REQUEST_QOS, PlannerNode
 
-    planner = ros.add(PlannerNode(context=ros.context))
+    planner = ros.add(PlannerNode(context=ros.context, parameter_overrides=[
+        Parameter("request_policy", value=policy)]))
     probe = ros.add(rclpy.create_node("probe", context=ros.context))
     answers = []
-    probe.create_subscription(GaitPlan, "/biped/gait_response", answers.append, RELIABLE)
-    pub = probe.create_publisher(GaitRequest, "/biped/gait_request", RELIABLE)
+    probe.create_subscription(GaitPlan, "/biped/gait_response", answers.append, REQUEST_QOS)
+    pub = probe.create_publisher(GaitRequest, "/biped/gait_request", REQUEST_QOS)
     assert ros.spin_until(lambda: any(a.request_id == "startup" for a in answers))
     assert ros.spin_until(lambda: pub.get_subscription_count() >= 1 and planner.idle())
     stride_m = GaitSpec().stride_m
-    # three modes: a new problem structure, whose build keeps the worker busy for seconds
-    pub.publish(GaitRequest(request_id="a", modes=3))
+    # an extreme weight: the solver iterates to its limit from both starts (seconds), and the
+    # request fails without leaving anything behind
+    pub.publish(GaitRequest(request_id="a", impulse_weight=1e300))
     assert ros.spin_until(planner.solving)
     pub.publish(GaitRequest(request_id="b", stride_m=0.95 * stride_m))
     pub.publish(GaitRequest(request_id="c", stride_m=1.05 * stride_m))
     assert ros.spin_until(lambda: {"a", "b", "c"} <= {a.request_id for a in answers})
     by_id = {a.request_id: a for a in answers}
-    assert not by_id["b"].success and by_id["b"].message == "superseded by request 'c'"
-    assert "superseded" not in by_id["a"].message and by_id["c"].success, by_id["c"].message
+    assert not by_id["a"].success and "superseded" not in by_id["a"].message
+    if policy == "latest":
+        assert not by_id["b"].success and by_id["b"].message == "superseded by request 'c'"
+    else:
+        assert by_id["b"].success, by_id["b"].message
+        assert [a.request_id for a in answers] == ["startup", "a", "b", "c"]
+    assert by_id["c"].success, by_id["c"].message
     assert len(answers) == 4                                        # startup, a, b, c: once each
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from biped_planner.gait import GaitSpec, GaitSpecError, PlannerOptions
+from biped_planner.gait import MAX_MODES, GaitSpec, GaitSpecError, PlannerOptions
 from biped_planner.model import RELABEL, default_model
 from biped_planner.model.urdf import shipped_urdf_path
 from biped_planner.planner import Planner
@@ -160,6 +160,7 @@ def test_iteration_zero_is_not_reported_as_success(planner):
     ("stride_m", 0.45),
     ("impulse_weight", -1.0),
     ("modes", 0),
+    ("modes", MAX_MODES + 1),
     ("stride_m", float("nan")),
     ("impulse_weight", float("inf")),
     ("method", "newton"),
@@ -171,14 +172,80 @@ def test_bad_input_names_the_field(planner, field, value):
     assert str(err.value).startswith(field + ":")
 
 
+@pytest.mark.parametrize("modes", [MAX_MODES + 1, 8])
+def test_more_modes_than_the_limit_are_refused_naming_it(modes):
+    """A request for 8 modes compiled for ~120 s and then failed; beyond MAX_MODES (4: the
+    most that tests plan) is refused at validation, before any build."""
+    with pytest.raises(GaitSpecError) as err:
+        GaitSpec(modes=modes).validated(default_model().params.leg_length_m)
+    assert str(err.value) == f"modes: must be an integer <= {MAX_MODES}, got {modes}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("modes", range(1, MAX_MODES + 1))
+def test_every_supported_number_of_modes_is_planned(planner, modes):
+    """Modes 1 to MAX_MODES converge (each structure compiles once: ~2 min with an empty
+    compile cache, seconds from it). Measured J: 14.2897, 11.4238, 10.8577, 10.8358 for 1-4
+    modes; more modes, more freedom: J does not rise."""
+    p = planner.plan(GaitSpec(modes=modes), use_last=False)
+    assert p.success, (modes, p.message)
+    assert len(p.alpha) == 3 * modes + 1
+    if modes > 1:
+        fewer = planner.plan(GaitSpec(modes=modes - 1), use_last=False)
+        assert p.cost <= fewer.cost * (1 + 1e-6), (modes, p.cost, fewer.cost)
+
+
+def test_failed_and_extreme_requests_leave_no_state_behind():
+    """The issue's sequence: t_f = 1e-9 s, W = 1e300, S = 0.35 m in t_f = 0.2 s, then a valid
+    S = 0.21 m, which failed ("constraint violation 2.47e+08"; here 9.7e+08 after W = 1e300
+    alone, or 24 iterations instead of 10 after the whole sequence) because the solvers kept
+    their state (qpOASES hot-starts from the last QP's working set). Now the good request
+    gives the same J and iteration count as on a fresh Planner, bit for bit."""
+    good = GaitSpec(stride_m=0.21)
+    fresh = Planner().plan(good)
+    assert fresh.success, fresh.message
+    planner = Planner()
+    for bad in (GaitSpec(period_s=1e-9), GaitSpec(impulse_weight=1e300),
+                GaitSpec(stride_m=0.35, period_s=0.2)):
+        p = planner.plan(bad)
+        assert not p.success, bad
+    assert planner.last_plan is None                       # nothing to warm-start from
+    after = planner.plan(good)
+    assert after.success, after.message
+    assert (after.cost, after.iterations) == (fresh.cost, fresh.iterations)
+    np.testing.assert_array_equal(np.r_[after.alpha, after.beta], np.r_[fresh.alpha, fresh.beta])
+
+
+def test_a_period_too_short_to_evaluate_is_a_failed_plan_not_an_exception(planner):
+    """t_f = 1e-7 s: at the perturbed multi-start the torso BVP's Newton steps overflow and
+    CasADi raised from the pipeline's evaluation (a traceback from `biped plan`); a start
+    that cannot be evaluated is now a failed attempt."""
+    p = planner.plan(GaitSpec(period_s=1e-7), use_last=False)
+    assert not p.success and p.message.startswith("no converged plan"), p.message
+
+
 def test_cli_bad_input_exits_2_with_one_line(tmp_path):
     for args, field in ((["--period", "-1"], "period_s"), (["--modes", "0"], "modes"),
-                        (["--stride", "nan"], "stride_m"), (["--method", "x"], "method")):
+                        (["--stride", "nan"], "stride_m"), (["--method", "x"], "method"),
+                        (["--modes", str(MAX_MODES + 1)], f"modes: must be an integer <= "
+                                                          f"{MAX_MODES}"),
+                        (["--multi-start", "-1"], "multi_start: must be an integer >= 0")):
         r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "plan", *args],
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 2, r.stderr
-        assert field in r.stderr and len(r.stderr.strip().splitlines()) == 1
+        assert field in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert "Traceback" not in r.stderr
+
+
+def test_cli_plan_of_a_period_too_short_fails_without_a_traceback():
+    """`biped plan --period 1e-7`: a valid request the robot cannot walk: FAILED, exit 1, the
+    reason on stdout, nothing of the solvers' own output (qpOASES printed its errors)."""
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "plan", "--period",
+                        "1e-7"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr, r.stderr
+    assert r.stdout.startswith("FAILED: no converged plan"), r.stdout
+    assert "ERROR" not in r.stdout and "qpOASES" not in r.stdout, r.stdout
 
 
 def test_cli_plan_writes_json_and_plot(tmp_path):

@@ -1,8 +1,11 @@
 """planner_node: the upper level, a thin ROS shell around :class:`biped_planner.planner.Planner`.
 
 Topics
-  sub  /biped/gait_request   biped_msgs/GaitRequest   (reliable, depth 10)
-  pub  /biped/gait_response  biped_msgs/GaitPlan      every answer: success, failure, superseded
+  sub  /biped/gait_request   biped_msgs/GaitRequest   (reliable, keep all: a burst is queued in
+                                                      DDS, never dropped there)
+  pub  /biped/gait_response  biped_msgs/GaitPlan      exactly one answer per request: success,
+                                                      failure, invalid, superseded or dropped
+                                                      (reliable, keep all)
   pub  /biped/gait_plan      biped_msgs/GaitPlan      the plan in force (reliable,
                                                       transient_local, depth 1)
   pub  /biped/joint_trajectory trajectory_msgs/JointTrajectory  the plan in force, sampled
@@ -10,21 +13,37 @@ Topics
                                                                 plant's state)
   sub  /joint_states, /biped/contact                  for the markers
 Parameters: params_file (robot YAML, '' = Table 1), nodes (Chebyshev intervals), the default
-request's fields (stride_m, period_s, impulse_weight, ...), trajectory_rate_hz, markers_rate_hz,
-plan_at_startup (default true).
+request's fields (stride_m, period_s, impulse_weight, ...: the start-up gait), trajectory_rate_hz,
+markers_rate_hz, plan_at_startup (default true), request_policy, request_queue_depth. All are
+checked at construction (a bad one: one line naming it, exit code 2, before any build).
 
-Solves run in a worker thread (the executor never blocks). The newest request wins: a request
-still queued when a newer one arrives is answered "superseded". An invalid request is answered
-with a message naming the field and never replaces the plan in force. The default gait is
-planned at start-up (or when ``plan_startup()`` is called, with plan_at_startup false).
+Requests. A request's fields are checked on arrival (an invalid one is answered at once with a
+message naming the field and never replaces the plan in force; fields that are each valid but
+give no swing path, a touch-down too fast for the swing height, are refused the same way when
+the request is solved) and queued. ``request_policy``:
+
+- ``latest`` (default): the newest request wins. A request still waiting when a newer one
+  arrives is answered "superseded by request '<id>'"; the one being solved is finished.
+- ``fifo``: every request is solved, in the order of arrival; at most ``request_queue_depth``
+  (default 1000) wait, and a request beyond that is answered "dropped: queue full".
+
+Solves run in a worker thread (the executor never blocks). A request for a problem structure
+not built yet (other modes, torso mode, method: an NLP compiled to C, up to ~2 min) waits while
+a second worker builds it; requests for built structures are solved meanwhile, not behind the
+compile. A successful plan goes in force unless a request that arrived later already has its
+plan in force (possible with ``fifo`` while a build runs: that answer says so). The default
+gait is planned at start-up (or when ``plan_startup()`` is called, with plan_at_startup false).
+On shutdown every request still waiting is answered "dropped: planner shutting down".
 """
 from __future__ import annotations
 
 import collections
 import threading
+from dataclasses import dataclass
 
 from biped_msgs.msg import ContactState, GaitPlan, GaitRequest
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -42,104 +61,221 @@ from biped_planner.ros.messages import (
     plan_to_msg,
     spec_from_request,
 )
-from biped_planner.ros.qos import LATCHED, RELIABLE
+from biped_planner.ros.qos import LATCHED
 from biped_planner.ros.runtime import counted_publisher, run_node
+
+#: What ``request_policy`` may be (see the module docstring).
+REQUEST_POLICIES = ("latest", "fifo")
+#: The default of ``request_queue_depth``: requests that may wait with ``fifo``.
+REQUEST_QUEUE_DEPTH = 1000
+#: Requests and answers: reliable, volatile, keep all. A depth-10 (keep last) request reader
+#: dropped all but 10-20 of a burst of 200 in DDS, before the node saw them; a keep-last answer
+#: writer can likewise overwrite answers a reader has not acknowledged yet.
+REQUEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
+
+@dataclass(frozen=True)
+class _Request:
+    seq: int                 # arrival order (1, 2, ...)
+    spec: GaitSpec           # validated
+    request_id: str
 
 
 class PlannerNode(Node):
     """The upper level's node: plans on requests, publishes the plan in force (see the module
     docstring)."""
+
     def __init__(self, **kwargs):
         super().__init__("planner", **kwargs)
         defaults = GaitSpec()
         for f in SPEC_FIELDS:
             self.declare_parameter(f, getattr(defaults, f))
         params_file = self.declare_parameter("params_file", "").value
-        nodes = self.declare_parameter("nodes", PlannerOptions.nodes).value
+        options = PlannerOptions(
+            nodes=self.declare_parameter("nodes", PlannerOptions.nodes).value).validated()
         self.trajectory_rate_hz = checks.number(
             "trajectory_rate_hz",
             self.declare_parameter("trajectory_rate_hz", TRAJECTORY_RATE_HZ).value, gt=0)
         markers_rate = checks.number(
             "markers_rate_hz", self.declare_parameter("markers_rate_hz", 30.0).value, gt=0)
-        self.model = BipedModel(load_params(params_file or None))
-        self.planner = Planner(self.model, PlannerOptions(nodes=int(nodes)),
-                               progress=lambda m: self.get_logger().info(m))
+        self.request_policy = checks.one_of(
+            "request_policy", self.declare_parameter("request_policy", "latest").value,
+            REQUEST_POLICIES)
+        self.request_queue_depth = checks.integer(
+            "request_queue_depth",
+            self.declare_parameter("request_queue_depth", REQUEST_QUEUE_DEPTH).value, ge=1)
+        plan_at_startup = checks.flag(
+            "plan_at_startup", self.declare_parameter("plan_at_startup", True).value)
+        params = load_params(params_file or None)
+        # the start-up gait: its fields are parameters of the same names
+        self._startup = GaitSpec(**{f: self.get_parameter(f).value for f in SPEC_FIELDS},
+                                 request_id="startup").validated(params.leg_length_m)
+        self.model = BipedModel(params)
+        self.planner = Planner(self.model, options, progress=lambda m: self.get_logger().info(m))
+        self.planner.validate(self._startup)
         self.messages_sent = collections.Counter()         # per topic, what this node sent
         self.pub_response = counted_publisher(self, self.messages_sent, GaitPlan,
-                                              "/biped/gait_response", RELIABLE)
+                                              "/biped/gait_response", REQUEST_QOS)
         self.pub_plan = counted_publisher(self, self.messages_sent, GaitPlan,
                                           "/biped/gait_plan", LATCHED)
         self.pub_traj = counted_publisher(self, self.messages_sent, JointTrajectory,
                                           "/biped/joint_trajectory", LATCHED)
         self.pub_markers = counted_publisher(self, self.messages_sent, MarkerArray,
                                              "/biped/markers", 10)
-        self.create_subscription(GaitRequest, "/biped/gait_request", self._on_request, RELIABLE)
+        self.create_subscription(GaitRequest, "/biped/gait_request", self._on_request,
+                                 REQUEST_QOS)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, 10)
         self.create_subscription(ContactState, "/biped/contact", self._on_contact, 10)
         self.create_timer(1.0 / markers_rate, self._publish_markers)
         self._joint_state: JointState | None = None
         self._contact: ContactState | None = None
         self._cv = threading.Condition()
-        self._queued: tuple[GaitSpec, str] | None = None
-        self._busy = False
+        self._pending: collections.deque[_Request] = collections.deque()  # arrival order
+        self._builds: collections.deque[GaitSpec] = collections.deque()   # structures to build
+        self._build_keys: set[tuple] = set()          # structures queued or being built
+        self._solving: _Request | None = None
+        self._building: GaitSpec | None = None
+        self._seq = 0
+        self._in_force: _Request | None = None
         self._stop = False
+        self._answer_lock = threading.Lock()     # publishing from the threads vs destroy
+        self._destroyed = False
         self.answers = 0
         self._worker = threading.Thread(target=self._work, name="planner-worker", daemon=True)
+        self._builder = threading.Thread(target=self._build_work, name="planner-builder",
+                                         daemon=True)
         self._worker.start()
-        if self.declare_parameter("plan_at_startup", True).value:
+        self._builder.start()
+        if plan_at_startup:
             self.plan_startup()
 
     def plan_startup(self) -> None:
         """Plan the gait of the node's parameters (done at start-up unless ``plan_at_startup``
         is false: then whoever starts the node calls this, e.g. once a recorder listens)."""
-        startup = GaitSpec(**{f: self.get_parameter(f).value for f in SPEC_FIELDS},
-                           request_id="startup")
-        self._enqueue(startup, "startup")
+        self._enqueue(self._startup, "startup")
 
     # ------------------------------------------------------------------ requests
     def _on_request(self, msg: GaitRequest):
+        spec = None
         try:
             spec = spec_from_request(msg)
         except (TypeError, ValueError) as exc:
             self._answer(failure_msg(None, msg.request_id, f"request: {exc}"))
             return
+        try:               # the fields (cheap); the swing path's feasibility when it is solved
+            spec = spec.validated(self.model.params.leg_length_m)
+        except GaitSpecError as exc:
+            self.get_logger().warning(f"request '{msg.request_id}' rejected: {exc}")
+            self._answer(failure_msg(spec, msg.request_id, str(exc)))
+            return
         self._enqueue(spec, msg.request_id)
 
     def _enqueue(self, spec: GaitSpec, request_id: str):
+        answers = []
         with self._cv:
-            if self._queued is not None:
-                old_spec, old_id = self._queued
-                self._answer(failure_msg(old_spec, old_id, f"superseded by request '{request_id}'"))
-            self._queued = (spec, request_id)
-            self._cv.notify()
+            self._seq += 1
+            request = _Request(self._seq, spec, request_id)
+            if self.request_policy == "latest":
+                answers += [failure_msg(old.spec, old.request_id,
+                                        f"superseded by request '{request_id}'")
+                            for old in self._pending]
+                self._pending.clear()
+            elif len(self._pending) >= self.request_queue_depth:
+                answers.append(failure_msg(
+                    spec, request_id, f"dropped: queue full ({len(self._pending)} requests "
+                    f"waiting, request_queue_depth {self.request_queue_depth})"))
+                request = None
+            if request is not None:
+                self._pending.append(request)
+                key = self.planner.structure(spec)
+                if not self.planner.is_built(spec) and key not in self._build_keys:
+                    self._build_keys.add(key)
+                    self._builds.append(spec)
+                self._cv.notify_all()
+        if request is None:
+            self.get_logger().warning(f"request '{request_id}' dropped: queue full",
+                                      throttle_duration_sec=1.0)
+        for msg in answers:
+            self._answer(msg)
 
     def idle(self) -> bool:
-        """True when no request is queued or being solved."""
+        """True when no request waits or is being solved and no structure is being built."""
         with self._cv:
-            return self._queued is None and not self._busy
+            return (not self._pending and self._solving is None and not self._builds
+                    and self._building is None)
 
     def solving(self) -> bool:
         """True while a request is being solved and none waits behind it."""
         with self._cv:
-            return self._busy and self._queued is None
+            return self._solving is not None and not self._pending
+
+    def building(self) -> bool:
+        """True while a problem structure is being built (its requests wait; others do not)."""
+        with self._cv:
+            return self._building is not None
+
+    def waiting(self) -> int:
+        """How many requests wait (for the solver or for a build)."""
+        with self._cv:
+            return len(self._pending)
+
+    def _next_ready(self) -> _Request | None:
+        """The first waiting request whose structure is built (caller holds ``_cv``)."""
+        return next((r for r in self._pending if self.planner.is_built(r.spec)), None)
 
     def _work(self):
         while True:
             with self._cv:
-                while self._queued is None and not self._stop:
+                while not self._stop and (request := self._next_ready()) is None:
                     self._cv.wait(0.5)
                 if self._stop:
                     return
-                spec, request_id = self._queued
-                self._queued = None
-                self._busy = True
+                self._pending.remove(request)
+                self._solving = request
             try:
-                self._solve(spec, request_id)
+                self._solve(request)
             finally:
                 with self._cv:
-                    self._busy = False
+                    self._solving = None
+                    self._cv.notify_all()
 
-    def _solve(self, spec: GaitSpec, request_id: str):
+    def _build_work(self):
+        while True:
+            with self._cv:
+                while not self._stop and not self._builds:
+                    self._cv.wait(0.5)
+                if self._stop:
+                    return
+                spec = self._builds.popleft()
+                key = self.planner.structure(spec)
+                if not any(self.planner.structure(r.spec) == key for r in self._pending):
+                    self._build_keys.discard(key)         # its requests were superseded
+                    continue
+                self._building = spec
+            error = None
+            try:
+                self.planner.build(spec)
+            except Exception as exc:  # noqa: BLE001 - the node keeps running whatever happens
+                error = f"planner error: building the NLP failed: {type(exc).__name__}: {exc}"
+            failed = []
+            with self._cv:
+                self._building = None
+                self._build_keys.discard(key)
+                if error is not None:
+                    failed = [r for r in self._pending if self.planner.structure(r.spec) == key]
+                    for r in failed:
+                        self._pending.remove(r)
+                self._cv.notify_all()
+                if self._stop:
+                    return
+            if error is not None:
+                self.get_logger().error(error)
+            for r in failed:
+                self._answer(failure_msg(r.spec, r.request_id, error))
+
+    def _solve(self, request: _Request):
+        spec, request_id = request.spec, request.request_id
         stamp = self.get_clock().now().to_msg()
         try:
             plan = self.planner.plan(spec)
@@ -153,19 +289,37 @@ class PlannerNode(Node):
                                      f"planner error: {type(exc).__name__}: {exc}", stamp))
             return
         msg = plan_to_msg(plan, stamp, self.trajectory_rate_hz)
-        self._answer(msg)
+        in_force = False
         if plan.success:
-            self.pub_plan.publish(msg)
-            self.pub_traj.publish(msg.trajectory)
+            with self._cv:
+                newer = self._in_force
+                in_force = newer is None or newer.seq < request.seq
+                if in_force:
+                    self._in_force = request
+            if not in_force:
+                msg.message += (f"; not put in force: request '{newer.request_id}' arrived later "
+                                f"and its plan is in force")
+        self._answer(msg)
+        if in_force:
+            self._publish(self.pub_plan, msg)
+            self._publish(self.pub_traj, msg.trajectory)
             self.get_logger().info(f"plan '{request_id}' in force: S = {spec.stride_m} m, t_f = "
                                    f"{spec.period_s} s, J = {plan.cost:.4g}, "
                                    f"{plan.solve_time_s * 1e3:.0f} ms")
-        else:
+        elif not plan.success:
             self.get_logger().warning(f"request '{request_id}': {plan.message}")
 
     def _answer(self, msg: GaitPlan):
-        self.answers += 1
-        self.pub_response.publish(msg)
+        self._publish(self.pub_response, msg, answer=True)
+
+    def _publish(self, publisher, msg, answer: bool = False):
+        """Publish from any thread (``answer``: count it in ``answers``); nothing once the node
+        is destroyed (a solve that outlived destroy_node's wait ends quietly)."""
+        with self._answer_lock:
+            if self._destroyed:
+                return
+            publisher.publish(msg)
+            self.answers += answer
 
     # ------------------------------------------------------------------ markers
     def _on_joint_states(self, msg):
@@ -181,12 +335,23 @@ class PlannerNode(Node):
                                                self.get_clock().now().to_msg()))
 
     def destroy_node(self):
-        """Stop the planner's worker thread, then destroy the node."""
+        """Answer every waiting request ("dropped: planner shutting down"), stop the workers
+        (a build in progress finishes in the background: a compile cannot be interrupted),
+        then destroy the node."""
         with self._cv:
             self._stop = True
-            self._cv.notify()
+            left, self._pending = list(self._pending), collections.deque()
+            self._cv.notify_all()
+        for r in left:
+            try:
+                self._answer(failure_msg(r.spec, r.request_id, "dropped: planner shutting down"))
+            except Exception:  # noqa: BLE001 - the context may be gone already (Ctrl-C)
+                break
         self._worker.join(timeout=5.0)
-        return super().destroy_node()
+        self._builder.join(timeout=0.5)
+        with self._answer_lock:              # no answer is being published while it goes
+            self._destroyed = True
+            return super().destroy_node()
 
 
 def main(args=None) -> int:

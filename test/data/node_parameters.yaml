@@ -25,6 +25,8 @@ planner:
   params_file: string
   period_s: double
   plan_at_startup: bool
+  request_policy: string
+  request_queue_depth: integer
   start_type_description_service: bool
   stride_m: double
   swing_height_m: double
