@@ -38,7 +38,8 @@ def test_requests_queued_behind_a_solve_by_policy(ros, policy):
     from biped_msgs.msg import GaitPlan, GaitRequest
     from rclpy.parameter import Parameter
 
-    from biped_planner.nodes.planner_node import REQUEST_QOS, PlannerNode
+    from biped_planner.nodes.planner_node import PlannerNode
+    from biped_planner.ros.qos import REQUEST_QOS
 
     planner = ros.add(PlannerNode(context=ros.context, parameter_overrides=[
         Parameter("request_policy", value=policy)]))

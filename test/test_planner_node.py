@@ -19,7 +19,8 @@ def _planner_and_probe(ros, on_answer=None, **parameters):
     from biped_msgs.msg import GaitPlan, GaitRequest
     from rclpy.parameter import Parameter
 
-    from biped_planner.nodes.planner_node import REQUEST_QOS, PlannerNode
+    from biped_planner.nodes.planner_node import PlannerNode
+    from biped_planner.ros.qos import REQUEST_QOS
 
     planner = ros.add(PlannerNode(context=ros.context, parameter_overrides=[
         Parameter(name, value=value) for name, value in parameters.items()]))

@@ -43,7 +43,6 @@ from dataclasses import dataclass
 
 from biped_msgs.msg import ContactState, GaitPlan, GaitRequest
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -61,7 +60,7 @@ from biped_planner.ros.messages import (
     plan_to_msg,
     spec_from_request,
 )
-from biped_planner.ros.qos import LATCHED
+from biped_planner.ros.qos import LATCHED, REQUEST_QOS
 from biped_planner.ros.runtime import counted_publisher, run_node
 
 #: What ``request_policy`` may be (see the module docstring).
@@ -71,8 +70,6 @@ REQUEST_QUEUE_DEPTH = 1000
 #: Requests and answers: reliable, volatile, keep all. A depth-10 (keep last) request reader
 #: dropped all but 10-20 of a burst of 200 in DDS, before the node saw them; a keep-last answer
 #: writer can likewise overwrite answers a reader has not acknowledged yet.
-REQUEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
 
 
 @dataclass(frozen=True)

@@ -8,9 +8,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 #: Latched topics (the plan in force, the robot description): late joiners get the last one.
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Reliable, volatile, depth 10: requests, answers, the lockstep state and commands.
+#: Reliable, volatile, depth 10: the lockstep state and commands.
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+#: Reliable, volatile, keep-all: gait requests and their answers (a burst is queued, never
+#: dropped in DDS: every request gets exactly one answer).
+REQUEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 
 
 def recording_qos(offered: Sequence[QoSProfile], depth: int) -> QoSProfile:
