@@ -178,12 +178,14 @@ def _cmd_bench(args) -> int:
 
 def _cmd_demo(args) -> int:
     from biped_controller.app.demo import (
+        check_output_file,
         demo_environment,
         mass_factors_for,
         run_demo,
         summary_lines,
         write_json,
     )
+    from biped_controller.app.recorder_process import RecorderDied
     from biped_planner.model.params import load_params
 
     factors = mass_factors_for(args.mass_scale, args.mass_seed)
@@ -191,13 +193,20 @@ def _cmd_demo(args) -> int:
                      mass_factors=factors, push_ns=args.push, push_time_s=args.push_time,
                      mode=args.mode, replan_stride_m=args.replan_stride,
                      replan_at_step=args.replan_at_step, eigenvalue=not args.no_eigenvalue,
-                     bag_dir=None if args.no_bag else (args.bag or ""))
+                     bag_dir=None if args.no_bag else (args.bag or ""),
+                     domain_id=args.domain_id)
     cfg.validated(load_params().leg_length_m)        # bad input: exit 2 before anything starts
+    if args.json:                                    # the results must not be lost at the end
+        check_output_file("json", args.json)
     demo_environment()
     sys.stdout.write(f"biped demo: {cfg.steps} steps, S = {cfg.stride_m} m, "
                      f"t_f = {cfg.period_s} s, link mass factors {[round(f, 3) for f in factors]}"
                      + (f", push {cfg.push_ns} N s" if cfg.push_ns else "") + "\n")
-    result = run_demo(cfg, progress=lambda line: sys.stdout.write(line + "\n"))
+    try:
+        result = run_demo(cfg, progress=lambda line: sys.stdout.write(line + "\n"))
+    except RecorderDied as exc:                      # while starting: nothing was walked
+        sys.stderr.write(f"biped demo: error: {exc}\n")
+        return 1
     for line in summary_lines(result):
         sys.stdout.write(line + "\n")
     if result.get("bag"):
@@ -208,7 +217,11 @@ def _cmd_demo(args) -> int:
     if result.get("interrupted"):
         # Ctrl-C: what was walked is reported, the bag finished
         return 130
-    return 0 if not result["fell"] and result["steps_walked"] >= args.steps else 1
+    # a failed start-up plan, a dead recorder, a fall or a short walk: 1
+    ok = (not result["fell"] and result["steps_walked"] >= args.steps
+          and "recorder_error" not in result)
+    return 0 if ok else 1
+
 
 
 def _cmd_analyze(args) -> int:
@@ -312,9 +325,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--replan-at-step", type=int, default=d.replan_at_step)
     p.add_argument("--no-eigenvalue", action="store_true",
                    help="skip the step-to-step map estimate")
-    p.add_argument("--bag", metavar="DIR",
-                   help="record to this bag folder (default runs/<timestamp>/)")
-    p.add_argument("--no-bag", action="store_true", help="do not record")
+    bag = p.add_mutually_exclusive_group()
+    bag.add_argument("--bag", metavar="DIR",
+                     help="record to this bag folder (default runs/<timestamp>/)")
+    bag.add_argument("--no-bag", action="store_true", help="do not record")
+    def domain_id(text: str):       # --domain-id N|auto: a ROS domain 0-232, or auto
+        return text if text == "auto" else arg_type(integer, int, ge=0, le=232)(text)
+
+    p.add_argument("--domain-id", type=domain_id, metavar="N|auto",
+                   help="ROS domain of the demo's graph (default: $ROS_DOMAIN_ID; auto: a free "
+                   "one, via domain_coordinator)")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("analyze", help="figures and a report of a recorded run")

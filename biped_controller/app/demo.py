@@ -7,13 +7,29 @@ falls, RMS tracking error per joint, the dominant eigenvalue of the nominal loop
 step-to-step map (finite differences, without ROS), sim and wall time, and the plans used.
 With a bag, the recorder runs in a child process (:mod:`biped_controller.app.recorder_process`)
 and the start-up plan waits until it has matched every publisher.
+
+What ends a demo early, with the summary (and ``--json``) of what was walked:
+- a start-up plan that fails (a valid but infeasible gait): at once, with the planner's message
+  (``startup_plan_error``; exit 1, as ``biped plan``);
+- the recorder child ending on its own (killed, or a full disk): noticed within a few control
+  ticks of its exit (the kernel's teardown of the child takes ~5-15 ms), said in one line
+  (``recorder_error``, ``bag_finished``); the walk stops there. A killed recorder's bag is not
+  finished: ``biped bag recover`` saves all but its last ``flush_period_s``;
+- Ctrl-C (``interrupted``, exit 130).
+Before anything starts the demo looks at its ROS domain for another graph publishing its topics
+(:data:`GRAPH_TOPICS`: a second demo, a replay) and refuses to start (:class:`DomainInUse`):
+two graphs in one domain mix their messages. ``domain_id="auto"`` takes a free domain
+(``domain_coordinator``) instead of ``$ROS_DOMAIN_ID``.
 """
 from __future__ import annotations
 
 import collections
+import contextlib
+import dataclasses
 import json
 import os
 import signal
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -29,6 +45,21 @@ from biped_planner.model.joints import ACTUATED_JOINTS
 
 #: Per-link mass factors of ``--mass-seed K``: uniform in this range, seeded with K.
 MASS_SEED_RANGE = (0.9, 1.1)
+#: The most steps a demo can be asked for: the plant's ``max_steps`` is an int64 parameter.
+MAX_STEPS = 2**63 - 1
+#: The topics another graph in the demo's ROS domain must not publish: the plant's state and
+#: clock, the commands, the plan in force (a second demo, or a replay of a demo's bag).
+GRAPH_TOPICS = ("/clock", "/joint_states", "/biped/imu", "/biped/contact", "/biped/command",
+                "/biped/gait_plan")
+#: How long the demo looks for such a graph before it starts (s). A running graph was seen
+#: 116-136 ms after a fresh context started here (7 of 8 tries; once 2.5 s): the plant and
+#: controller also warn if a second publisher of their inputs appears while walking.
+PROBE_S = 0.5
+
+
+class DomainInUse(checks.FieldError):
+    """Another graph publishes the demo's topics in its ROS domain (message: one line naming
+    its nodes and what to do)."""
 
 
 def mass_factors_for(scale: float | None = None, seed: int | None = None) -> tuple:
@@ -39,6 +70,7 @@ def mass_factors_for(scale: float | None = None, seed: int | None = None) -> tup
     if scale is not None:
         return (checks.number("mass_scale", scale, gt=0),) * 5
     if seed is not None:
+        seed = checks.integer("mass_seed", seed, ge=0)
         return tuple(float(x) for x in np.random.default_rng(seed).uniform(*MASS_SEED_RANGE, 5))
     return (1.0,) * 5
 
@@ -60,7 +92,8 @@ class DemoConfig:
     wall_timeout_s: float = 600.0
     bag_dir: str | None = ""                  # "": runs/<timestamp>/; None: no bag
     analyze: bool = True                      # write the analysis next to the bag
-    domain_id: int | None = None              # ROS domain of the graph (None: $ROS_DOMAIN_ID)
+    domain_id: int | str | None = None        # None: $ROS_DOMAIN_ID; "auto": a free domain
+    probe_s: float = PROBE_S                  # look for another graph in the domain this long
     extra_plant_params: dict = field(default_factory=dict)
 
     @property
@@ -71,7 +104,7 @@ class DemoConfig:
     def validated(self, leg_length_m: float) -> "DemoConfig":
         """Check every field for a robot with legs of ``leg_length_m``; raise FieldError
         naming the first bad one. Returns self."""
-        checks.integer("steps", self.steps, ge=1)
+        checks.integer("steps", self.steps, ge=1, le=MAX_STEPS)
         GaitSpec(stride_m=self.stride_m, period_s=self.period_s).validated(leg_length_m)
         checks.numbers("mass_factors", self.mass_factors, length=5, gt=0)
         checks.number("push_ns", self.push_ns)
@@ -82,9 +115,32 @@ class DemoConfig:
             checks.number("replan_stride_m", self.replan_stride_m, gt=0, lt=leg_length_m)
         checks.integer("replan_at_step", self.replan_at_step, ge=1)
         checks.number("wall_timeout_s", self.wall_timeout_s, gt=0)
-        if self.domain_id is not None:
+        if self.domain_id is not None and self.domain_id != "auto":
             checks.integer("domain_id", self.domain_id, ge=0, le=232)
+        checks.number("probe_s", self.probe_s, ge=0)
         return self
+
+
+def check_output_file(field_name: str, path) -> Path:
+    """Check that ``path`` can be written later (before the work that fills it is done): not a
+    folder, and its folder (or the first existing one above it) takes a new file (a probe file
+    of ours is created there and removed). FieldError naming ``field_name`` if not."""
+    path = Path(path)
+    if path.is_dir():
+        raise checks.FieldError(f"{field_name}: {path} is a folder, not a file")
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise checks.FieldError(f"{field_name}: cannot create {path}: {parent} is not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise checks.FieldError(f"{field_name}: cannot write {path}: {exc.strerror or exc}") \
+            from None
+    return path
 
 
 class _CtrlC:
@@ -115,14 +171,23 @@ class _CtrlC:
 
 def run_demo(cfg: DemoConfig, progress=print) -> dict:
     """Walk ``cfg.steps`` steps over ROS topics; returns the summary (see the module
-    docstring). The config must be valid (:meth:`DemoConfig.validated`)."""
+    docstring). The config must be valid (:meth:`DemoConfig.validated`). DomainInUse if another
+    graph publishes the demo's topics in its ROS domain (nothing has started then)."""
     from biped_planner.ros.runtime import ros_context
 
-    with _CtrlC() as ctrl_c, ros_context(domain_id=cfg.domain_id) as context:
+    with contextlib.ExitStack() as stack:
+        if cfg.domain_id == "auto":
+            cfg = dataclasses.replace(cfg, domain_id=stack.enter_context(_free_domain()))
+            progress(f"ROS domain {cfg.domain_id} (--domain-id auto): ROS_DOMAIN_ID="
+                     f"{cfg.domain_id} shows it in ros2 topic echo, RViz, Foxglove")
+        ctrl_c = stack.enter_context(_CtrlC())
+        context = stack.enter_context(ros_context(domain_id=cfg.domain_id))
+        check_domain_free(context, cfg.probe_s)
         result, plan = _walk(cfg, context, ctrl_c.requested, progress)
+        result["ros_domain_id"] = int(context.get_domain_id())
     if result["interrupted"]:
         return result                   # Ctrl-C: no analysis, no eigenvalue
-    if "bag" in result and cfg.analyze:
+    if "bag" in result and cfg.analyze and _analysable(result):
         from biped_controller.analysis import analyze_bag
 
         out = Path(str(result["bag"]).rstrip("/") + "_analysis")
@@ -142,11 +207,93 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
     return result
 
 
+def _analysable(result: dict) -> bool:
+    """A bag worth analysing: a walk was recorded and the recorder finished it normally (after
+    a recorder failure the bag needs ``biped bag recover`` first, or the disk is full)."""
+    return (result["steps_walked"] > 0 and "recorder_error" not in result
+            and "startup_plan_error" not in result)
+
+
+@contextlib.contextmanager
+def _free_domain():
+    """A ROS domain id no other user of ``domain_coordinator`` holds, for the with block."""
+    try:
+        from domain_coordinator import domain_id
+    except ImportError:
+        raise checks.FieldError("domain_id: --domain-id auto needs the domain_coordinator "
+                                "package (ros-jazzy-domain-coordinator)") from None
+    with domain_id() as d:
+        yield int(d)
+
+
+def check_domain_free(context, window_s: float = PROBE_S, topics=GRAPH_TOPICS) -> None:
+    """Look ``window_s`` for publishers of ``topics`` in the context's ROS domain (before the
+    demo's own nodes exist); DomainInUse naming them and what to do if there are any."""
+    from rclpy.node import Node
+
+    from biped_controller.nodes.plant_node import endpoint_node
+
+    if window_s <= 0:
+        return
+    node = Node("demo_domain_probe", context=context)
+    try:
+        deadline = time.monotonic() + window_s
+        found = {}
+        while not found and time.monotonic() < deadline:
+            found = {t: infos for t in topics if (infos := node.get_publishers_info_by_topic(t))}
+            if not found:
+                time.sleep(0.02)
+        if not found:
+            return
+        # the node names come with a participant's discovery data, a moment after its topics
+        names_by = time.monotonic() + 1.0
+        while time.monotonic() < names_by and any(
+                endpoint_node(i) == "?" for infos in found.values() for i in infos):
+            time.sleep(0.02)
+            found = {t: node.get_publishers_info_by_topic(t) or infos
+                     for t, infos in found.items()}
+    finally:
+        node.destroy_node()
+    domain = context.get_domain_id()
+    nodes = sorted({endpoint_node(i) for infos in found.values() for i in infos})
+    others = [d for d in (1, 2, 3) if d != domain][0]
+    raise DomainInUse(
+        f"domain_id: ROS domain {domain} is in use: {', '.join(nodes)} publish "
+        f"{', '.join(sorted(found))} (another biped demo, or a replay?); two graphs in one "
+        f"domain mix their messages. Run this demo in another domain: "
+        f"ROS_DOMAIN_ID={others} biped demo ..., or biped demo --domain-id auto")
+
+
 def _recorder_env(cfg: DemoConfig) -> dict | None:
     """The recorder child's environment: ours, on the demo's domain."""
     if cfg.domain_id is None:
         return None
     return dict(os.environ, ROS_DOMAIN_ID=str(cfg.domain_id))
+
+
+class _Answers:
+    """The planner's answers on /biped/gait_response, as the demo sees them: the latest, to end
+    a demo whose start-up plan failed."""
+
+    def __init__(self, node):
+        from biped_msgs.msg import GaitPlan
+
+        from biped_planner.ros.qos import RELIABLE
+
+        self.latest = None
+        self.subscription = node.create_subscription(GaitPlan, "/biped/gait_response",
+                                                     self._on_answer, RELIABLE)
+
+    def _on_answer(self, msg) -> None:
+        self.latest = msg
+
+    def failed(self) -> str | None:
+        """The latest answer's message if it is a failure (None if it succeeded or none
+        came)."""
+        msg = self.latest
+        if msg is None or msg.success:
+            return None
+        return f"request '{msg.request_id}': {msg.message}"
 
 
 def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
@@ -161,7 +308,7 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
     from biped_controller.nodes.plant_node import PlantNode
     from biped_planner.nodes.planner_node import PlannerNode
     from biped_planner.ros.qos import RELIABLE
-    from biped_planner.ros.runtime import counted_publisher
+    from biped_planner.ros.runtime import counted_publisher, spin_until
 
     sim = [Parameter("use_sim_time", value=True)]
     recorder = None
@@ -173,10 +320,12 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
             bag = check_new_bag_folder(cfg.bag_dir or Path("runs") / default_bag_name())
             # its own process (started first: it imports rclpy while we build the nodes)
             recorder = RecorderProcess(str(bag), env=_recorder_env(cfg))
+        # the start-up plan waits until the demo listens for the planner's answer (and, with a
+        # bag, until the recorder has matched every publisher)
         planner = PlannerNode(context=context, parameter_overrides=sim + [
             Parameter("stride_m", value=float(cfg.stride_m)),
             Parameter("period_s", value=float(cfg.period_s)),
-            Parameter("plan_at_startup", value=recorder is None)])
+            Parameter("plan_at_startup", value=False)])
         # the controller needs no /clock: it stamps with the state it answers, its timers
         # are wall
         controller = ControllerNode(context=context,
@@ -197,6 +346,7 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
         demo_sent = collections.Counter()
         request_pub = counted_publisher(controller, demo_sent, GaitRequest, "/biped/gait_request",
                                         RELIABLE)
+        answers = _Answers(controller)
         bag_dir = None
         if recorder is not None:
             # nothing volatile is published before the start-up plan (the plant starts on it):
@@ -207,16 +357,26 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
                 progress(f"demo: the recorder has not subscribed to {', '.join(missing)}: their "
                          "first messages may be missing from the bag")
             progress(f"recording to {bag_dir} (recorder process {recorder.process.pid})")
-            planner.plan_startup()
+        spin_until(executor, lambda: planner.pub_response.get_subscription_count() > 0,
+                   timeout_s=10.0)
+        planner.plan_startup()
         wall0 = time.perf_counter()
         sim_wall0 = None
         last_step, replanned = -1, False
         interrupted = False
+        plan_error = recorder_error = None
         try:
             while rclpy.ok(context=context) and not stop_requested.is_set():
                 executor.spin_once(timeout_sec=0.05)
+                if recorder is not None and recorder.ended():
+                    recorder_error = recorder.end_reason()    # killed, or a full disk
+                    break
                 if plant.started and sim_wall0 is None:
                     sim_wall0 = time.perf_counter()
+                if not plant.started and answers.latest is not None:
+                    plan_error = answers.failed()
+                    if plan_error is not None and planner.idle():   # nothing else coming
+                        break
                 p = plant.plant
                 if p.step_index != last_step and plant.started:
                     last_step = p.step_index
@@ -249,23 +409,27 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
         interrupted = interrupted or stop_requested.is_set() or not rclpy.ok(context=context)
         if interrupted:
             progress(f"demo: interrupted at step {plant.plant.step_index}")
+        if plan_error is not None and not plant.started:
+            progress(f"demo: the start-up plan failed: {plan_error}")
         wall = time.perf_counter() - (sim_wall0 or wall0)
         result = _summary(cfg, planner, controller, plant, demo_sent, wall)
         result["interrupted"] = interrupted
+        # a second graph that appeared in the domain while walking (the nodes warned then)
+        result["graph_warnings"] = (plant.publisher_watch.warnings
+                                    + controller.publisher_watch.warnings)
+        if plan_error is not None and not plant.started:
+            result["startup_plan_error"] = plan_error
         plan = controller.controller.plan if controller.controller else None
         if recorder is not None:
             result["bag"] = str(bag_dir)
-            if interrupted:                              # finish the bag now, no waiting
+            if recorder_error is None and interrupted:   # finish the bag now, no waiting
                 recorder.interrupt()
-            else:
-                # the bag is complete once it holds what the nodes sent (bounded wait)
-                counts = recorder.wait_counts(result["messages_per_topic"])
-                short = {t: (counts.get(t, 0), n) for t, n in result["messages_per_topic"].items()
-                         if counts.get(t, 0) < n}
-                if short:
-                    progress("demo: the bag is short of what was sent (recorded, sent): "
-                             + ", ".join(f"{t} {c}/{n}" for t, (c, n) in sorted(short.items())))
-                result["messages_recorded"] = dict(recorder.stop()["counts"])
+            elif recorder_error is None:
+                recorder_error = _finish_recording(recorder, result, progress)
+            if recorder_error is not None:
+                result["recorder_error"] = recorder_error
+                result["bag_finished"] = recorder.bag_finished()
+                progress(_recorder_failure_line(recorder_error, result, plant.plant))
             recorder = None
         for n in nodes:
             executor.remove_node(n)
@@ -274,6 +438,36 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
     finally:
         if recorder is not None:            # an error or Ctrl-C on the way: finish the bag
             recorder.interrupt()
+
+
+def _finish_recording(recorder, result: dict, progress) -> str | None:
+    """Wait (bounded) until the bag holds what the nodes sent, then stop the recorder; returns
+    None, or why the recorder ended on its own meanwhile."""
+    from biped_controller.app.recorder_process import RecorderDied
+
+    try:
+        counts = recorder.wait_counts(result["messages_per_topic"])
+        short = {t: (counts.get(t, 0), n) for t, n in result["messages_per_topic"].items()
+                 if counts.get(t, 0) < n}
+        if short:
+            progress("demo: the bag is short of what was sent (recorded, sent): "
+                     + ", ".join(f"{t} {c}/{n}" for t, (c, n) in sorted(short.items())))
+        result["messages_recorded"] = dict(recorder.stop()["counts"])
+    except RecorderDied as exc:
+        return str(exc)
+    return None
+
+
+def _recorder_failure_line(error: str, result: dict, p) -> str:
+    """The one line that says the recorder ended on its own, where, and what to do."""
+    from biped_controller.nodes.recorder_node import DEFAULT_FLUSH_PERIOD_S
+
+    bag = result["bag"]
+    line = f"demo: {error}, at step {p.step_index} (t = {p.t:.3f} s): the walk stops there"
+    if not result["bag_finished"]:
+        line += (f"; the bag {bag} is not finished: biped bag recover {bag} saves what the "
+                 f"recorder had written (all but its last {DEFAULT_FLUSH_PERIOD_S:g} s at most)")
+    return line
 
 
 def _summary(cfg: DemoConfig, planner, controller, plant, demo_sent, wall_s: float) -> dict:

@@ -7,11 +7,17 @@ quarter of real time. In a child process the recorder runs on the other core.
 Protocol: one JSON object per line. The child writes ``{"ready": true, "bag": DIR}`` once its
 node is up; then answers each request line of the parent:
   ``{"cmd": "status"}`` -> ``{"topics": [recorded topics], "counts": {topic: messages}}``
-  ``{"cmd": "stop"}``   -> finishes the bag -> ``{"closed": true, "counts": {...}, "bag": DIR}``
+  ``{"cmd": "stop"}``   -> finishes the bag -> ``{"closed": true, "counts": {...}, "bag": DIR,
+                            "error": null}``
 If the node cannot start (the bag folder exists, a bad parameter) the first line is
-``{"error": why}`` and the child exits with 2.
-End of stdin (the parent died) stops it as ``stop`` does; so does the first SIGINT or SIGTERM
-(later ones are ignored while the bag is being finished). Logging goes to stderr.
+``{"error": why}`` and the child exits with 2. If the disk fails (full) the child ends on its
+own: one line on stderr, then ``{"closed": true, ..., "error": why}`` unasked, exit code 1
+(the bag is finished with what was written before, or cut back to its last whole chunk: the
+error says which). End of stdin (the parent died) stops it as ``stop`` does; so does SIGTERM
+or SIGINT, from the start of the child on (later ones are ignored while the bag is being
+finished; one that comes before the node exists ends the child before it makes the bag). The
+child runs in a process group of its own: a terminal's Ctrl-C reaches the demo only, which
+ends the child with SIGTERM (:meth:`RecorderProcess.interrupt`). Logging goes to stderr.
 """
 from __future__ import annotations
 
@@ -24,9 +30,25 @@ import threading
 import time
 from typing import Dict, Iterable, List, Optional
 
+#: Exit code of a child stopped before its node (and bag) existed.
+EXIT_STOPPED_EARLY = 130
+#: How often :meth:`RecorderProcess.ended` asks the OS whether the child is still there (s).
+POLL_PERIOD_S = 0.0005
+
 
 # ----------------------------------------------------------------------------- child
 def _child(argv: Optional[List[str]] = None) -> int:
+    # first of all, before the slow imports: SIGTERM/SIGINT end the child without a traceback
+    stopped = threading.Event()
+
+    def on_signal(signum, _frame):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+        stopped.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
+
     import argparse
 
     from rclpy.parameter import Parameter
@@ -47,9 +69,10 @@ def _child(argv: Optional[List[str]] = None) -> int:
         except (BrokenPipeError, ValueError):      # the parent is gone: nobody to tell
             pass
 
-    # our own SIGINT/SIGTERM handling: the first one finishes the bag, later ones (a terminal's
-    # Ctrl-C reaches the demo and this child; the demo then asks again) must not interrupt that
+    # our own SIGINT/SIGTERM handling (above): rclpy's would raise inside the executor
     with ros_context(signals=False) as context:
+        if stopped.is_set():
+            return EXIT_STOPPED_EARLY
         try:
             node = RecorderNode(context=context, parameter_overrides=[
                 Parameter("output", value=a.output), Parameter("compression", value=a.compression),
@@ -70,7 +93,6 @@ def _child(argv: Optional[List[str]] = None) -> int:
             requests.put({"cmd": "stop"})                    # the parent went away
 
         threading.Thread(target=read_stdin, name="requests", daemon=True).start()
-        stopped = threading.Event()
 
         def serve():
             while not requests.empty():
@@ -83,21 +105,33 @@ def _child(argv: Optional[List[str]] = None) -> int:
                 else:
                     say({"error": f"unknown cmd {cmd!r}"})
 
-        def on_signal(signum, _frame):
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(sig, signal.SIG_IGN)
-            stopped.set()
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, on_signal)
         node.create_timer(0.02, serve)           # also wakes the executor for the signal handler
         say({"ready": True, "bag": str(node.bag_dir)})
-        spin_node_until(node, stopped.is_set)          # destroy_node finishes the bag
-        say({"closed": True, "counts": node.message_counts(), "bag": str(node.bag_dir)})
-        return 0
+        # until stop, a signal, or a full disk (node.finished); destroy_node finishes the bag
+        spin_node_until(node, lambda: stopped.is_set() or node.finished())
+        say({"closed": True, "counts": node.message_counts(), "bag": str(node.bag_dir),
+             "error": node.writer.error})
+        return int(node.exit_code)
 
 
 # ----------------------------------------------------------------------------- parent
+class RecorderDied(ChildProcessError):
+    """The recorder child ended before it was asked to (killed, or stopped by a full disk);
+    the message says how, and what its bag holds."""
+
+
+def exit_description(code: Optional[int]) -> str:
+    """A child's exit code as words: ``killed by SIGKILL``, ``exit code 1``."""
+    if code is None:
+        return "still running"
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
 class RecorderProcess:
     """A recorder child process, driven over its stdin/stdout (the protocol above)."""
 
@@ -107,32 +141,80 @@ class RecorderProcess:
         self.process = subprocess.Popen(
             [sys.executable, "-m", "biped_controller.app.recorder_process", "--output", str(output),
              "--compression", compression],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1, env=env)
-        self._lines: "queue.Queue[Optional[str]]" = queue.Queue()
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1, env=env,
+            process_group=0)
+        self._lines: "queue.Queue[Optional[dict]]" = queue.Queue()
+        self._ended = threading.Event()          # its stdout closed: the child has exited
+        self._next_poll = 0.0
+        self.last_words: Optional[dict] = None   # its unasked "closed" line (a full disk)
         threading.Thread(target=self._read, name="recorder-replies", daemon=True).start()
         self.bag_dir: Optional[str] = None
 
     def _read(self) -> None:
         for line in self.process.stdout:
-            self._lines.put(line)
+            try:
+                reply = json.loads(line)
+            except ValueError:
+                continue                         # not ours (a library printing to stdout)
+            if not isinstance(reply, dict):
+                continue
+            if reply.get("closed"):
+                self.last_words = reply
+            self._lines.put(reply)
+        self._ended.set()
         self._lines.put(None)
 
-    def _reply(self, timeout_s: float) -> dict:
+    # ------------------------------------------------------------------ state
+    def ended(self) -> bool:
+        """True once the child has exited: cheap, for a loop's every pass (its stdout closed,
+        seen by the reader thread; or ``waitpid``, at most every POLL_PERIOD_S: the reader
+        thread may wait for the GIL for a switch interval, 5 ms)."""
+        if self._ended.is_set():
+            return True
+        now = time.monotonic()
+        if now < self._next_poll:
+            return False
+        self._next_poll = now + POLL_PERIOD_S
+        return self.process.poll() is not None
+
+    def end_reason(self) -> str:
+        """How the child ended, in one line: its own error (a full disk), or how it died."""
         try:
-            line = self._lines.get(timeout=timeout_s)
+            code = self.process.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            code = None
+        words = self.last_words or {}
+        if words.get("error"):
+            return f"the recorder stopped ({exit_description(code)}): {words['error']}"
+        return f"the recorder process died ({exit_description(code)})"
+
+    def bag_finished(self) -> bool:
+        """True if the child said it finished its bag (a full disk may have truncated it)."""
+        words = self.last_words or {}
+        return bool(words.get("closed")) and "not finished" not in str(words.get("error") or "")
+
+    # ------------------------------------------------------------------ protocol
+    def _reply(self, timeout_s: float, closing: bool = False) -> dict:
+        try:
+            reply = self._lines.get(timeout=timeout_s)
         except queue.Empty:
             raise TimeoutError(f"recorder process: no answer in {timeout_s:g} s") from None
-        if line is None:
-            raise RuntimeError(f"recorder process exited (code {self.process.wait()})")
-        return json.loads(line)
+        if reply is None or (reply.get("closed") and not closing):   # died, or ended unasked
+            self._lines.put(None)                # every later request ends the same way
+            raise RecorderDied(self.end_reason())
+        return reply
 
     def _request(self, cmd: str, timeout_s: float = 10.0) -> dict:
-        self.process.stdin.write(json.dumps({"cmd": cmd}) + "\n")
-        self.process.stdin.flush()
-        return self._reply(timeout_s)
+        try:
+            self.process.stdin.write(json.dumps({"cmd": cmd}) + "\n")
+            self.process.stdin.flush()
+        except (BrokenPipeError, ValueError):    # it died (ValueError: stdin closed already)
+            raise RecorderDied(self.end_reason()) from None
+        return self._reply(timeout_s, closing=cmd == "stop")
 
     def wait_ready(self, timeout_s: float = 60.0) -> str:
-        """Wait for the child's node; returns the bag folder (ValueError: why it did not start)."""
+        """Wait for the child's node; returns the bag folder (ValueError: why it did not start;
+        RecorderDied: it died starting)."""
         reply = self._reply(timeout_s)
         if "error" in reply:
             self.process.wait(timeout=10)
@@ -141,6 +223,7 @@ class RecorderProcess:
         return self.bag_dir
 
     def status(self) -> dict:
+        """The child's recorded topics and message counts (RecorderDied if it has ended)."""
         return self._request("status")
 
     def wait_subscribed(self, nodes: Iterable, timeout_s: float = 30.0,
@@ -170,11 +253,15 @@ class RecorderProcess:
             time.sleep(0.05)
 
     def stop(self, timeout_s: float = 30.0) -> dict:
-        """Finish the bag and end the child; returns its last counts."""
+        """Finish the bag and end the child; returns its last counts (RecorderDied if it had
+        ended already)."""
         try:
             reply = self._request("stop", timeout_s)
         finally:
-            self.process.stdin.close()
+            try:
+                self.process.stdin.close()
+            except BrokenPipeError:
+                pass
             try:
                 self.process.wait(timeout=timeout_s)
             except subprocess.TimeoutExpired:
@@ -183,11 +270,11 @@ class RecorderProcess:
         return reply
 
     def interrupt(self, timeout_s: float = 15.0) -> int:
-        """End the child as Ctrl-C does (SIGINT: it finishes the bag); SIGKILL only if it does
-        not exit within ``timeout_s`` (then ``biped bag recover`` saves the flushed part).
-        Returns its exit code."""
+        """End the child now (SIGTERM: it finishes the bag; before its node exists it just
+        ends); SIGKILL only if it does not exit within ``timeout_s`` (then ``biped bag
+        recover`` saves the flushed part). Returns its exit code."""
         if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
+            self.process.send_signal(signal.SIGTERM)
             try:
                 self.process.wait(timeout=timeout_s)
             except subprocess.TimeoutExpired:

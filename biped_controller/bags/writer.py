@@ -10,13 +10,26 @@ A bag is a folder ``<bag>/`` holding ``<bag>_0.mcap`` and ``metadata.yaml``
 lz4 (or none), CRCs, message indexes, a summary (statistics, chunk indexes, repeated schemas and
 channels) and the ``rosbag2`` metadata record (``serialized_metadata``).
 
-Crash safety: the file is written unbuffered, so everything up to the last finished chunk is on
-disk (page cache) when the process dies; :meth:`BagWriter.flush` finishes the open chunk (the
-recorder calls it on a timer). :func:`biped_controller.bags.recover.recover` rebuilds a finished
-bag from such a file.
+Crash safety: messages are held in the open chunk (in memory) until it is finished: when it
+holds ``chunk_size`` bytes, when it is ``flush_period_s`` old (checked on every write, so a busy
+writer needs no timer), or on :meth:`BagWriter.flush`. A finished chunk goes to the OS at once
+(the file is unbuffered, no fsync), so a killed process loses only its open chunk;
+:func:`biped_controller.bags.recover.recover` rebuilds a finished bag from such a file.
+
+A full disk: before each chunk the writer reserves room (``posix_fallocate`` beyond the end of
+the data: the chunk and the bag's finishing records, the summary and footer), so the disk fills
+up in a reservation, never in the middle of a chunk. A reservation that fails (ENOSPC, EDQUOT,
+EFBIG) stops the bag: the open chunk is dropped and the bag is finished in the room reserved
+before (truncated, but a valid bag with its metadata.yaml); :class:`BagWriteError` says what was
+kept. A write that fails anyway (another I/O error, or a file system without ``fallocate``)
+cuts the file back to its last whole chunk: it then has no summary, and ``biped bag recover``
+finishes it. The reservation shows as zeros after the data while a bag is written; a finished
+bag has none (a killed one keeps them; recover stops at them).
 """
 from __future__ import annotations
 
+import errno
+import os
 import threading
 import time
 from pathlib import Path
@@ -50,6 +63,12 @@ LIVELINESS_NAMES = {0: "system_default", 1: "automatic", 2: "manual_by_node", 3:
                     4: "unknown", 5: "best_available"}
 #: RMW_DURATION_INFINITE as {sec, nsec}
 INFINITE_NS = 2**63 - 1
+#: bytes of an MCAP Message record besides its data (opcode, length, channel, sequence, times)
+MESSAGE_RECORD_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
+#: errors of a full disk (or quota, or file size limit): the bag stops, finished in its reserve
+DISK_FULL_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+#: posix_fallocate errors of a file system that cannot reserve: the writer goes on without
+_NO_FALLOCATE_ERRNOS = (errno.EOPNOTSUPP, errno.EINVAL, errno.ENOSYS, errno.ENODEV, errno.ESPIPE)
 
 
 def _policy_name(value, names: Mapping[int, str]) -> str:
@@ -165,18 +184,44 @@ def check_new_bag_folder(bag_dir) -> Path:
     return path
 
 
+class BagWriteError(OSError):
+    """Writing the bag failed (``errno`` says why: ENOSPC for a full disk). The message is one
+    line saying what the bag holds now: finished with the messages written before, or cut back
+    to its last whole chunk (then ``biped bag recover`` finishes it)."""
+
+    def __str__(self) -> str:
+        return str(self.strerror)
+
+
+class _Committed(NamedTuple):
+    """What the file holds: the state at the end of the last whole chunk."""
+    counts: tuple            # messages per channel id
+    t_min: int
+    t_max: int
+    payload_bytes: int
+    offset: int              # file offset just after that chunk (and its message indexes)
+
+
 class BagWriter:
     """Writes one rosbag2 MCAP bag. Thread-safe; :meth:`write` is the per-message hot path.
 
     ``bag_dir`` must not exist or be empty. ``file_stem`` names the file ``<stem>_0.mcap``
-    (default: the folder's name, as rosbag2 does).
+    (default: the folder's name, as rosbag2 does). A chunk is finished when it holds
+    ``chunk_size`` bytes (uncompressed), when its first message is ``flush_period_s`` old
+    (0: no age limit) and on :meth:`flush`; what a killed process loses is its open chunk.
+    A write error (a full disk) is raised once as :class:`BagWriteError`, after the bag has been
+    finished as far as the disk allows (see the module docstring); the writer is closed then.
     """
 
     def __init__(self, bag_dir, compression: str = "zstd", chunk_size: int = DEFAULT_CHUNK_SIZE,
                  file_stem: Optional[str] = None, custom_data: Optional[Mapping[str, str]] = None,
-                 ros_distro: str = ROS_DISTRO):
+                 ros_distro: str = ROS_DISTRO, flush_period_s: float = 0.0):
         checks.one_of("compression", compression, tuple(COMPRESSIONS))
+        self._chunk_size = checks.integer("chunk_size", chunk_size, ge=1)
+        period = checks.number("flush_period_s", flush_period_s, ge=0)
+        self._flush_period_ns = int(period * 1e9)
         self.bag_dir = check_new_bag_folder(bag_dir)
+        created_dir = not self.bag_dir.exists()
         self.bag_dir.mkdir(parents=True, exist_ok=True)
         self.compression = compression or "none"
         self.mcap_path = self.bag_dir / f"{file_stem or self.bag_dir.name}_0.mcap"
@@ -184,17 +229,38 @@ class BagWriter:
         self._custom_data = dict(custom_data or {})
         self._ros_distro = ros_distro
         self._raw = open(self.mcap_path, "xb", buffering=0)
-        self._mcap = Writer(_DirectFile(self._raw), chunk_size=int(chunk_size),
+        # chunks are finished here, not by the mcap writer (its chunk size: never), so that the
+        # file always ends with whole chunks and the room for each is reserved before it
+        self._mcap = Writer(_DirectFile(self._raw), chunk_size=2**62,
                             compression=COMPRESSIONS[compression])
-        self._mcap.start(profile="ros2", library=LIBRARY)
         self._lock = threading.Lock()
         self._closed = False
+        self._error: Optional[str] = None
+        self._reserving = True
         self._schemas: Dict[str, int] = {}
         self._topics: Dict[str, TopicInfo] = {}
-        self._counts: List[int] = [0]          # by channel id (ids start at 1)
+        self._counts: List[int] = [0]          # by channel id (ids start at 1), open chunk included
         self._t_min = INFINITE_NS
         self._t_max = 0
         self._bytes = 0
+        self._pending: List[tuple] = []        # the open chunk's messages (add_message arguments)
+        self._pending_bytes = 0                # their MCAP record bytes
+        self._pending_since_ns = 0             # monotonic time of its first message
+        self._records_bytes = 0                # schema and channel records so far
+        self._chunks = 0
+        try:
+            self._mcap.start(profile="ros2", library=LIBRARY)
+            self._reserve(self._tail_bound())
+        except OSError as exc:                  # no room for even an empty bag: leave nothing
+            self._raw.close()
+            self.mcap_path.unlink()
+            if created_dir:
+                self.bag_dir.rmdir()
+            if exc.errno in DISK_FULL_ERRNOS:
+                raise BagWriteError(exc.errno, f"disk full ({os.strerror(exc.errno)}): no room "
+                                    f"for a new bag in {self.bag_dir}") from exc
+            raise
+        self._committed = _Committed((0,), INFINITE_NS, 0, 0, self._raw.tell())
 
     # ------------------------------------------------------------------ topics
     def add_topic(self, name: str, msg_type: str, offered_qos_profiles: Iterable[Mapping] = (),
@@ -219,16 +285,20 @@ class BagWriter:
                         encoding, definition = definitions.full_definition(msg_type)
                     except (definitions.DefinitionNotFound, ValueError, RecursionError):
                         encoding, definition = "", ""
-                schema_id = self._mcap.register_schema(
-                    name=msg_type, encoding=encoding if encoding is not None else "ros2msg",
-                    data=(definition.encode("utf-8") if isinstance(definition, str)
-                          else bytes(definition)))
+                data = (definition.encode("utf-8") if isinstance(definition, str)
+                        else bytes(definition))
+                encoding = encoding if encoding is not None else "ros2msg"
+                schema_id = self._mcap.register_schema(name=msg_type, encoding=encoding, data=data)
                 self._schemas[msg_type] = schema_id
+                self._records_bytes += 64 + len(msg_type) + len(encoding) + len(data)
             if type_hash is None:
                 type_hash = definitions.type_hash(msg_type)
+            metadata = {"offered_qos_profiles": qos_yaml(profiles), "topic_type_hash": type_hash}
             cid = self._mcap.register_channel(
                 topic=name, message_encoding=SERIALIZATION_FORMAT, schema_id=schema_id,
-                metadata={"offered_qos_profiles": qos_yaml(profiles), "topic_type_hash": type_hash})
+                metadata=metadata)
+            self._records_bytes += 64 + len(name) + sum(len(k) + len(v) + 8
+                                                        for k, v in metadata.items())
             while len(self._counts) <= cid:
                 self._counts.append(0)
             self._topics[name] = TopicInfo(name, msg_type, profiles, type_hash, cid)
@@ -242,48 +312,171 @@ class BagWriter:
     # ------------------------------------------------------------------ messages
     def write(self, channel_id: int, log_time: int, data: bytes, publish_time: int = 0,
               sequence: int = 0) -> bool:
-        """Append one serialized message (times in ns since the epoch). False once closed."""
+        """Append one serialized message (times in ns since the epoch) to the open chunk.
+        False once closed; BagWriteError (once) if finishing a chunk failed."""
         with self._lock:
             if self._closed:
                 return False
-            self._mcap.add_message(channel_id, log_time, data, publish_time or log_time,
-                                   sequence & 0xFFFFFFFF)
+            if not self._pending:
+                self._pending_since_ns = time.monotonic_ns()
+            self._pending.append((channel_id, log_time, data, publish_time or log_time,
+                                  sequence & 0xFFFFFFFF))
+            self._pending_bytes += len(data) + MESSAGE_RECORD_OVERHEAD
             self._counts[channel_id] += 1
             self._bytes += len(data)
             if log_time < self._t_min:
                 self._t_min = log_time
             if log_time > self._t_max:
                 self._t_max = log_time
+            if (self._pending_bytes >= self._chunk_size
+                    or (self._flush_period_ns and time.monotonic_ns() - self._pending_since_ns
+                        >= self._flush_period_ns)):
+                self._finish_chunk()
             return True
 
-    def flush(self) -> None:
-        """Finish the open chunk and hand it to the OS (no fsync): it survives a crash."""
+    def flush(self, min_age_s: float = 0.0) -> None:
+        """Finish the open chunk and hand it to the OS (no fsync): it survives a crash. With
+        ``min_age_s``, only if its first message is at least that old. BagWriteError (once) if
+        the disk failed."""
         with self._lock:
-            if not self._closed:
-                self._mcap.flush()
+            if (not self._closed and self._pending
+                    and time.monotonic_ns() - self._pending_since_ns >= min_age_s * 1e9):
+                self._finish_chunk()
+
+    def _finish_chunk(self) -> None:
+        """Reserve room for the open chunk and the bag's end, then write the chunk (lock held)."""
+        if not self._pending:
+            return
+        chunk = self._pending_bytes + self._records_bytes
+        try:
+            # the chunk compressed (lz4/zstd bounds: + 1/128 + a frame), its message indexes,
+            # and the bag's end after it
+            self._reserve(chunk + chunk // 128 + 1024 + 16 * len(self._pending)
+                          + self._tail_bound(extra_chunks=1))
+        except OSError as exc:
+            self._stop(exc, finish=True)
+        try:
+            for message in self._pending:
+                self._mcap.add_message(*message)
+            self._mcap.flush()
+        except OSError as exc:
+            self._stop(exc, finish=False)
+        self._pending.clear()
+        self._pending_bytes = 0
+        self._chunks += 1
+        self._committed = _Committed(tuple(self._counts), self._t_min, self._t_max, self._bytes,
+                                     self._raw.tell())
+
+    def _tail_bound(self, extra_chunks: int = 0) -> int:
+        """Bytes the bag's end can take (generous): the data end, the summary (schemas and
+        channels again, statistics, a chunk index per chunk), the rosbag2 metadata record,
+        the summary offsets, the footer."""
+        topics = len(self._topics)
+        return (16 * 1024 + 2 * self._records_bytes + 4096 * topics
+                + (self._chunks + extra_chunks + 1) * (128 + 16 * topics))
+
+    def _reserve(self, nbytes: int) -> None:
+        """Allocate ``nbytes`` of disk beyond the write position (OSError: ENOSPC...)."""
+        if not self._reserving:
+            return
+        try:
+            os.posix_fallocate(self._raw.fileno(), self._raw.tell(), int(nbytes))
+        except OSError as exc:
+            if exc.errno not in _NO_FALLOCATE_ERRNOS:
+                raise
+            self._reserving = False             # this file system cannot: write without
+
+    def _stop(self, exc: OSError, finish: bool) -> None:
+        """The disk failed (lock held): drop the open chunk, finish the bag in its reserved room
+        (``finish``: the file ends with whole chunks) or cut it back to its last whole chunk,
+        close, and raise BagWriteError saying which."""
+        dropped = len(self._pending)
+        self._pending.clear()
+        c = self._committed
+        self._counts = list(c.counts) + [0] * (len(self._counts) - len(c.counts))
+        self._t_min, self._t_max, self._bytes = c.t_min, c.t_max, c.payload_bytes
+        self._closed = True
+        why = "disk full" if exc.errno in DISK_FULL_ERRNOS else "write error"
+        cause = f"{why} ({os.strerror(exc.errno) if exc.errno else exc})"
+        finished = False
+        if finish:
+            try:
+                self._finish_file()
+                finished = True
+            except OSError:
+                pass
+        if not finished:
+            self._cut_back()
+        kept = (f"the bag is finished with the {self.message_count} messages written before "
+                f"({dropped} dropped)" if finished else
+                f"the file is cut back to its last whole chunk ({self.message_count} messages; "
+                f"{dropped} dropped) and not finished: biped bag recover {self.bag_dir}")
+        if finished:
+            try:
+                self._write_metadata_yaml()
+            except OSError as yaml_exc:
+                kept += f"; its metadata.yaml could not be written ({yaml_exc.strerror})"
+        self._error = f"{cause} writing {self.mcap_path}: recording stopped; {kept}"
+        raise BagWriteError(exc.errno, self._error) from exc
+
+    def _finish_file(self) -> None:
+        """The rosbag2 metadata record, the summary and footer; the reservation's unused rest
+        cut off; the file closed (lock held)."""
+        info = self.metadata()
+        self._mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
+            info, default_flow_style=False, sort_keys=False)})
+        self._mcap.finish()
+        self._raw.truncate()                    # at the write position: no reserved zeros
+        self._raw.close()
+
+    def _cut_back(self) -> None:
+        """Leave the file ending with the last whole chunk (recover reads it all); close it."""
+        if self._raw.closed:
+            return
+        try:
+            self._raw.truncate(self._committed.offset)
+        except OSError:
+            pass
+        finally:
+            self._raw.close()
+
+    def _write_metadata_yaml(self) -> None:
+        write_text_atomic(self.metadata_path,
+                          yaml.safe_dump({"rosbag2_bagfile_information": self.metadata()},
+                                         default_flow_style=False, sort_keys=False))
 
     # ------------------------------------------------------------------ state
     @property
     def closed(self) -> bool:
-        """True once :meth:`close` has finished the bag."""
+        """True once the bag is finished (:meth:`close`) or stopped by a write error."""
         return self._closed
 
     @property
+    def error(self) -> Optional[str]:
+        """None, or the write error that stopped the bag and what the bag holds (one line)."""
+        return self._error
+
+    @property
     def message_count(self) -> int:
-        """Messages written so far, on all topics."""
+        """Messages written so far (the open chunk included), on all topics."""
         return sum(self._counts)
 
     @property
     def bytes_written(self) -> int:
-        """Payload bytes written so far."""
+        """Payload bytes written so far (the open chunk included)."""
         return self._bytes
+
+    @property
+    def pending_messages(self) -> int:
+        """Messages in the open chunk: what a killed process would lose."""
+        return len(self._pending)
 
     def channel_count(self, channel_id: int) -> int:
         """Messages written on one channel."""
         return self._counts[channel_id]
 
     def message_counts(self) -> Dict[str, int]:
-        """Messages written per topic."""
+        """Messages written per topic (the open chunk included)."""
         return {name: self._counts[t.channel_id] for name, t in self._topics.items()}
 
     def metadata(self) -> Dict:
@@ -317,24 +510,29 @@ class BagWriter:
         }
 
     def close(self) -> Dict:
-        """Finish the MCAP file (rosbag2 metadata record, summary, footer) and write
-        ``metadata.yaml``. Idempotent; returns the bag's metadata."""
+        """Finish the MCAP file (the open chunk, rosbag2 metadata record, summary, footer) and
+        write ``metadata.yaml``. Idempotent; returns the bag's metadata. BagWriteError if the
+        disk failed on the way (the bag is then finished as far as it allowed)."""
         with self._lock:
             if self._closed:
                 return self.metadata()
-            self._closed = True
-            info = self.metadata()
+            self._finish_chunk()
             try:
-                self._mcap.flush()
-                self._mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
-                    info, default_flow_style=False, sort_keys=False)})
-                self._mcap.finish()
-            finally:
-                self._raw.close()
-            write_text_atomic(self.metadata_path,
-                              yaml.safe_dump({"rosbag2_bagfile_information": info},
-                                             default_flow_style=False, sort_keys=False))
-            return info
+                self._reserve(self._tail_bound())
+            except OSError:
+                pass                    # the room reserved with the last chunk is what there is
+            try:
+                self._finish_file()
+            except OSError as exc:
+                self._stop(exc, finish=False)
+            self._closed = True
+            try:
+                self._write_metadata_yaml()
+            except OSError as exc:
+                self._error = (f"{self.metadata_path}: {exc.strerror or exc}: the bag's "
+                               f"metadata.yaml is missing (its MCAP file is finished)")
+                raise BagWriteError(exc.errno, self._error) from exc
+            return self.metadata()
 
     def __enter__(self) -> "BagWriter":
         return self

@@ -8,6 +8,8 @@ Topics
   pub  /biped/command         biped_msgs/JointCommand, stamp = the state it answers
   pub  /biped/walker_state    biped_msgs/WalkerState at the control rate
   pub  /biped/gait_request    biped_msgs/GaitRequest when the gait adjustment asks for a replan
+A second publisher of its inputs while walking (another graph in the same ROS domain) is
+warned about once per new count (:class:`biped_controller.nodes.plant_node.PublisherWatch`).
 Parameters: mode (phase-ct | time-pd), kp, kd, pd_kp, pd_kd (4 each), state_timeout_s (wall
 clock: without state for longer, safe mode = damping only), params_file (the nominal model),
 adjust (bool), adjust_gain, stride/period thresholds.
@@ -26,6 +28,7 @@ from sensor_msgs.msg import JointState
 from biped_controller.control.config import ControllerConfig
 from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
 from biped_controller.control.law import WalkingController
+from biped_controller.nodes.plant_node import PublisherWatch
 from biped_planner import checks
 from biped_planner.fileio import write_text_atomic
 from biped_planner.model.dynamics import BipedModel
@@ -78,6 +81,8 @@ class ControllerNode(Node):
         self.create_subscription(GaitPlan, "/biped/gait_plan", self._on_plan, LATCHED)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, RELIABLE)
         self.create_subscription(ContactState, "/biped/contact", self._on_contact, RELIABLE)
+        self.publisher_watch = PublisherWatch(self, ("/joint_states", "/biped/contact",
+                                                     "/biped/gait_plan"))
         self.create_timer(0.1, self._watchdog, clock=rclpy.clock.Clock())   # wall clock
         self._js: JointState | None = None
         self._contact: ContactState | None = None
@@ -210,6 +215,8 @@ class ControllerNode(Node):
         self.pub_state.publish(msg)
 
     def _watchdog(self):
+        if self.controller is not None:                 # walking: a second graph's inputs?
+            self.publisher_watch.check()
         if self.mode != WalkerState.MODE_SAFE and self._last_state_wall is not None \
                 and time.monotonic() - self._last_state_wall > self.state_timeout_s:
             self.mode = WalkerState.MODE_SAFE

@@ -15,6 +15,9 @@ Lockstep (default, deterministic): the plant advances one control period only wh
 command answering its latest state (same stamp) has arrived; sim time stops meanwhile, so the
 timeout (re-publish the state) is on the wall clock. Free-running: it advances on a wall timer
 with the latest command.
+A second publisher of /biped/command or /biped/gait_plan while walking (another graph in the
+same ROS domain: a second demo, a replay) is warned about once per new count
+(:class:`PublisherWatch`): its messages are mixed with ours.
 Parameters: control_period_s, internal_step_s, mu, lockstep, lockstep_timeout_s,
 mass_factors, inertia_factors (5 each), push_impulse_ns, push_time_s (< 0: none),
 impulse_spread_s, noise_position_rad, noise_velocity_radps, noise_seed, delay_periods,
@@ -45,6 +48,50 @@ from biped_planner.ros.messages import float64_array as _f64
 from biped_planner.ros.messages import plan_from_msg
 from biped_planner.ros.qos import LATCHED, RELIABLE
 from biped_planner.ros.runtime import counted_publisher, run_node
+
+
+class PublisherWatch:
+    """Watches a node's input topics for more publishers than it expects (one each): another
+    graph in the same ROS domain (a second ``biped demo``, a ``biped replay``) mixes its
+    messages into ours. :meth:`check` (call it from a timer; it queries the graph at most every
+    ``period_s``) logs one warning per topic and new publisher count and returns the new
+    warnings; ``warnings`` keeps them all."""
+
+    def __init__(self, node: Node, topics, expected: int = 1, period_s: float = 1.0):
+        self._node = node
+        self._seen = {t: int(expected) for t in topics}
+        self._period_s = float(period_s)
+        self._next = 0.0
+        self.warnings: list = []
+
+    def check(self) -> list:
+        """Query the graph (if ``period_s`` has passed); returns the warnings it gave now."""
+        now = time.monotonic()
+        if now < self._next:
+            return []
+        self._next = now + self._period_s
+        new = []
+        for topic, seen in self._seen.items():
+            infos = self._node.get_publishers_info_by_topic(topic)
+            if len(infos) <= seen:
+                continue
+            self._seen[topic] = len(infos)
+            names = ", ".join(sorted({endpoint_node(i) for i in infos}))
+            new.append(f"{len(infos)} publishers of {topic} ({names}): another graph in this ROS "
+                       "domain (a second demo, a replay)? Its messages are mixed with ours; run "
+                       "one of them on another ROS_DOMAIN_ID")
+            self._node.get_logger().warning(new[-1])
+        self.warnings += new
+        return new
+
+
+def endpoint_node(info) -> str:
+    """``/ns/name`` of a TopicEndpointInfo's node (``?`` while discovery has not named it)."""
+    name = info.node_name
+    if not name or name == "_NODE_NAME_UNKNOWN_":
+        return "?"
+    ns = info.node_namespace.rstrip("/")
+    return f"{ns}/{name}"
 
 
 def stamp_of(t: float) -> Time:
@@ -107,6 +154,7 @@ class PlantNode(Node):
         self._last_publish_wall = time.monotonic()
         self.events = []
         self.footholds = []
+        self.publisher_watch = PublisherWatch(self, ("/biped/command", "/biped/gait_plan"))
         wall = rclpy.clock.Clock()
         if self.lockstep:
             self.create_timer(0.05, self._lockstep_watchdog, clock=wall)
@@ -196,10 +244,13 @@ class PlantNode(Node):
 
     def _free_tick(self):
         if self.started and not self.plant.fallen:
+            self.publisher_watch.check()
             self.tick()
 
     def _lockstep_watchdog(self):
         done = self.plant.fallen or (self.max_steps and self.plant.step_index >= self.max_steps)
+        if self.started and not done:
+            self.publisher_watch.check()
         if (self.started and not done
                 and time.monotonic() - self._last_publish_wall > self.lockstep_timeout_s):
             self.publish_state()                        # a lost message must not stall the loop

@@ -11,8 +11,12 @@ Log time = receive time (the middleware's reception timestamp), publish time = t
 source timestamp, sequence = the publication sequence number.
 
 The bag is finished (summary, footer, metadata.yaml) on SIGINT/SIGTERM, on context shutdown
-and on destroy_node; every ``flush_period_s`` the open chunk is written, so after SIGKILL
-``biped bag recover`` saves everything up to the last flush.
+and on destroy_node. The open chunk is written once its first message is ``flush_period_s``
+old (checked on every message and on the housekeeping timer), so a SIGKILL loses at most the
+last ``flush_period_s`` of what the node had received (plus what was still queued in its
+subscriptions, unread); ``biped bag recover`` saves the rest. A full disk stops the recording:
+the bag is finished with what was written before (see :mod:`biped_controller.bags.writer`),
+one line on stderr says so, and the node ends (``finished()``; exit code 1).
 
 Parameters
   output               bag folder (default rosbag2_YYYY_MM_DD-HH_MM_SS in the working dir)
@@ -22,7 +26,8 @@ Parameters
   include_hidden_topics  record hidden topics (a name part starting with ``_``); default False
   compression          zstd (default) | lz4 | none: MCAP chunk compression
   chunk_size           bytes per chunk before compression (default 786432)
-  flush_period_s       finish the open chunk this often (default 1.0; <= 0: only when full)
+  flush_period_s       the oldest a message waits in the open chunk (default 0.5 s; <= 0: no
+                       limit, a chunk is written when full)
   discovery_period_s   graph polling period (default 0.25)
   queue_depth          depth of the recording subscriptions (default 1000)
 """
@@ -41,6 +46,10 @@ from biped_planner import checks
 from biped_planner.ros.interfaces import message_class
 from biped_planner.ros.qos import recording_qos
 from biped_planner.ros.runtime import run_node
+
+#: The oldest a received message waits in memory before it is written (s): a SIGKILL loses at
+#: most this much of what the recorder had received.
+DEFAULT_FLUSH_PERIOD_S = 0.5
 
 
 def offered_profile(qos) -> dict:
@@ -84,21 +93,26 @@ class RecorderNode(Node):
         self._hidden = bool(dp("include_hidden_topics", False))
         compression = dp("compression", "zstd")
         chunk_size = checks.integer("chunk_size", dp("chunk_size", DEFAULT_CHUNK_SIZE), ge=1)
-        flush_period = checks.number("flush_period_s", dp("flush_period_s", 1.0))   # <= 0: off
+        flush_period = checks.number("flush_period_s", dp("flush_period_s",
+                                                          DEFAULT_FLUSH_PERIOD_S))  # <= 0: off
         discovery_period = checks.number("discovery_period_s", dp("discovery_period_s", 0.25),
                                          gt=0)
         self._depth = checks.integer("queue_depth", dp("queue_depth", 1000), ge=1)
 
         self.writer = BagWriter(output, compression=compression, chunk_size=chunk_size,
-                                custom_data={"recorder": "biped_controller recorder_node"})
+                                custom_data={"recorder": "biped_controller recorder_node"},
+                                flush_period_s=max(flush_period, 0.0))
         self.bag_dir = self.writer.bag_dir
         self._subs: Dict[str, object] = {}
         self._skipped: Dict[str, str] = {}
         self._closed = False
         self._flush_period = flush_period
-        self._last_flush = time.monotonic()
+        self.exit_code = 0                 # 1 once a write error (a full disk) stopped the bag
         # one timer for discovery and flushing: every entity in the wait set costs per wake-up
-        period = min(discovery_period, flush_period) if flush_period > 0 else discovery_period
+        # (a quarter of flush_period_s: after the last message of a burst, its chunk is written
+        # within 1.25 flush periods)
+        period = (min(discovery_period, flush_period / 4) if flush_period > 0
+                  else discovery_period)
         self._discovery_period = discovery_period
         self._last_discovery = 0.0
         self._housekeeping = self.create_timer(period, self._tick)
@@ -121,13 +135,15 @@ class RecorderNode(Node):
         if now - self._last_discovery >= self._discovery_period * 0.99:
             self._last_discovery = now
             self.discover()
-        if self._flush_period > 0 and now - self._last_flush >= self._flush_period * 0.99:
-            self._last_flush = now
-            self.writer.flush()
+        if self._flush_period > 0:
+            try:                      # what arrived before a pause waits no longer than that
+                self.writer.flush(min_age_s=self._flush_period)
+            except OSError:
+                self._write_failed()
 
     def discover(self) -> None:
         """Subscribe to every selected topic that has publishers and is not recorded yet."""
-        if self._closed:
+        if self._closed or self.writer.closed:
             return
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or topic in self._skipped or not self.selected(topic):
@@ -153,9 +169,20 @@ class RecorderNode(Node):
         now = time.time_ns
 
         def on_message(data, info):   # two arguments: rclpy passes the MessageInfo dict
-            write(cid, info["received_timestamp"] or now(), data, info["source_timestamp"],
-                  info["publication_sequence_number"] or 0)
+            try:
+                write(cid, info["received_timestamp"] or now(), data, info["source_timestamp"],
+                      info["publication_sequence_number"] or 0)
+            except OSError:           # BagWriteError: the bag is already finished or cut back
+                self._write_failed()
         return on_message
+
+    def _write_failed(self) -> None:
+        """The disk failed: the writer has stopped the bag; the node ends (``finished``)."""
+        self.exit_code = 1
+
+    def finished(self) -> bool:
+        """True once a write error (a full disk) has stopped the bag: nothing more to do."""
+        return self.writer.error is not None
 
     # ------------------------------------------------------------------ state
     def message_counts(self) -> Dict[str, int]:
@@ -177,7 +204,14 @@ class RecorderNode(Node):
         if self._closed:
             return None
         self._closed = True
-        info = self.writer.close()
+        try:
+            info, error = self.writer.close(), self.writer.error
+        except OSError as exc:                        # BagWriteError: says what the bag holds
+            info, error = None, self.writer.error or str(exc)
+        if error is not None:                         # one line, whatever failed on the way
+            self.exit_code = 1
+            sys.stderr.write(f"recorder: error: {error}\n")
+            return info
         sys.stderr.write(f"recorder: {info['message_count']} messages on "
                          f"{len(info['topics_with_message_count'])} topics in {self.bag_dir}\n")
         return info
