@@ -278,11 +278,11 @@ class _Answers:
     def __init__(self, node):
         from biped_msgs.msg import GaitPlan
 
-        from biped_planner.ros.qos import RELIABLE
+        from biped_planner.ros.qos import REQUEST_QOS
 
         self.latest = None
         self.subscription = node.create_subscription(GaitPlan, "/biped/gait_response",
-                                                     self._on_answer, RELIABLE)
+                                                     self._on_answer, REQUEST_QOS)
 
     def _on_answer(self, msg) -> None:
         self.latest = msg
@@ -307,7 +307,7 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
     from biped_controller.nodes.controller_node import ControllerNode
     from biped_controller.nodes.plant_node import PlantNode
     from biped_planner.nodes.planner_node import PlannerNode
-    from biped_planner.ros.qos import RELIABLE
+    from biped_planner.ros.qos import REQUEST_QOS
     from biped_planner.ros.runtime import counted_publisher, spin_until
 
     sim = [Parameter("use_sim_time", value=True)]
@@ -345,7 +345,7 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
             executor.add_node(n)
         demo_sent = collections.Counter()
         request_pub = counted_publisher(controller, demo_sent, GaitRequest, "/biped/gait_request",
-                                        RELIABLE)
+                                        REQUEST_QOS)
         answers = _Answers(controller)
         bag_dir = None
         if recorder is not None:

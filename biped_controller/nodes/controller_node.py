@@ -40,7 +40,7 @@ from biped_planner.ros.messages import (
     request_from_spec,
 )
 from biped_planner.ros.messages import float64_array as _f64
-from biped_planner.ros.qos import LATCHED, RELIABLE
+from biped_planner.ros.qos import LATCHED, RELIABLE, REQUEST_QOS, STREAM
 from biped_planner.ros.runtime import counted_publisher, run_node
 
 
@@ -73,11 +73,11 @@ class ControllerNode(Node):
         self.adjuster: GaitAdjuster | None = None
         self.messages_sent = collections.Counter()         # per topic, what this node sent
         self.pub_cmd = counted_publisher(self, self.messages_sent, JointCommand, "/biped/command",
-                                         RELIABLE)
+                                         STREAM)
         self.pub_state = counted_publisher(self, self.messages_sent, WalkerState,
-                                           "/biped/walker_state", RELIABLE)
+                                           "/biped/walker_state", STREAM)
         self.pub_request = counted_publisher(self, self.messages_sent, GaitRequest,
-                                             "/biped/gait_request", RELIABLE)
+                                             "/biped/gait_request", REQUEST_QOS)
         self.create_subscription(GaitPlan, "/biped/gait_plan", self._on_plan, LATCHED)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, RELIABLE)
         self.create_subscription(ContactState, "/biped/contact", self._on_contact, RELIABLE)

@@ -46,7 +46,7 @@ from biped_planner.model.joints import ACTUATED_PHYSICAL, actuated_to_chain
 from biped_planner.model.urdf import biped_urdf
 from biped_planner.ros.messages import float64_array as _f64
 from biped_planner.ros.messages import plan_from_msg
-from biped_planner.ros.qos import LATCHED, RELIABLE
+from biped_planner.ros.qos import LATCHED, RELIABLE, STREAM
 from biped_planner.ros.runtime import counted_publisher, run_node
 
 
@@ -136,12 +136,12 @@ class PlantNode(Node):
         self.plant = Plant(self.config)
         self.started = False
         self.messages_sent = collections.Counter()         # per topic, what this node sent
-        self.pub_clock = counted_publisher(self, self.messages_sent, Clock, "/clock", 10)
+        self.pub_clock = counted_publisher(self, self.messages_sent, Clock, "/clock", STREAM)
         self.pub_js = counted_publisher(self, self.messages_sent, JointState, "/joint_states",
-                                        RELIABLE)
-        self.pub_imu = counted_publisher(self, self.messages_sent, Imu, "/biped/imu", RELIABLE)
+                                        STREAM)
+        self.pub_imu = counted_publisher(self, self.messages_sent, Imu, "/biped/imu", STREAM)
         self.pub_contact = counted_publisher(self, self.messages_sent, ContactState,
-                                             "/biped/contact", RELIABLE)
+                                             "/biped/contact", STREAM)
         self.pub_desc = counted_publisher(self, self.messages_sent, String, "/robot_description",
                                           LATCHED)
         self.pub_desc.publish(String(data=biped_urdf(self.plant.params)))

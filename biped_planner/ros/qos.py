@@ -11,6 +11,12 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 #: Reliable, volatile, depth 10: the lockstep state and commands.
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+#: Reliable, volatile, depth 1000: the streams at the control rate (/clock, joint states, IMU,
+#: contact, commands, walker state). A reliable keep-last writer drops its oldest sample for a
+#: reader that has not acknowledged it once the history is full: a second of history at 1 kHz
+#: lets a reader that lags (the recorder, on a loaded machine) catch up without a loss.
+STREAM = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE)
 #: Reliable, volatile, keep-all: gait requests and their answers (a burst is queued, never
 #: dropped in DDS: every request gets exactly one answer).
 REQUEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
