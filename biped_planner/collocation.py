@@ -541,7 +541,7 @@ def plan_collocation(spec: GaitSpec, fourier_plan: Plan, model: BipedModel | Non
     """
     model = model or default_model()
     options = options or PlannerOptions()
-    spec = spec.validated(model.params.leg_length_m)
+    spec = spec.validated(model.params)
     tr, build_time = transcription_for(model, intervals, spec.use_impulse, options, hessian,
                                        ipopt_options, swing, progress)
     t = tr.grid_times(spec.period_s)

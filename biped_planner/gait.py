@@ -14,6 +14,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from . import checks
+from .model.params import RobotParams
 
 METHODS = ("fourier-sqp", "fourier-ipopt", "collocation")
 TORSO_MODES = ("exact", "linear")
@@ -103,15 +104,23 @@ class GaitSpec:
     torso: str = "exact"
     request_id: str = ""
 
-    def validated(self, leg_length_m: float) -> "GaitSpec":
-        """Check every field for a robot with legs of ``leg_length_m``; raise GaitSpecError
-        naming the first bad one. Returns the spec itself."""
+    def validated(self, robot: RobotParams) -> "GaitSpec":
+        """Check every field for ``robot`` (its legs' reach and joint speed limit bound the
+        stride and the period); raise GaitSpecError naming the first bad one. Returns the
+        spec itself."""
         err = dict(error=GaitSpecError)
+        leg_length_m = robot.leg_length_m
         for name in ("stride_m", "period_s", "impulse_weight", "swing_height_m",
                      "touchdown_speed_mps"):
             checks.number(name, getattr(self, name), **err)
         checks.number("period_s", self.period_s, gt=0, **err)
         checks.number("stride_m", self.stride_m, gt=0, **err)
+        shortest_s = 2 * self.stride_m / robot.max_swing_foot_speed_mps
+        if self.period_s < shortest_s:
+            raise GaitSpecError(
+                f"period_s: a {self.stride_m:g} m step in {self.period_s:g} s needs the swing "
+                f"foot faster than the joint speed limit "
+                f"({robot.velocity_limit_radps:g} rad/s) allows: period_s >= {shortest_s:.3g} s")
         if self.stride_m >= leg_length_m:
             raise GaitSpecError(f"stride_m: {self.stride_m} m is beyond the legs' reach "
                                 f"(both feet on the ground need stride < {leg_length_m:.3g} m)")

@@ -52,7 +52,7 @@ class Planner:
     def validate(self, spec: GaitSpec) -> GaitSpec:
         """``spec`` checked for this planner's robot (every field, and a swing path that
         exists for it); raises GaitSpecError naming the field. Returns the spec."""
-        spec = spec.validated(self.model.params.leg_length_m)
+        spec = spec.validated(self.model.params)
         self._swing(spec)
         return spec
 
@@ -127,7 +127,7 @@ class Planner:
         after a failure. Returns a Plan; ``success`` is our own check (feasible and stationary),
         not the solver's word. A start at which the step cannot even be evaluated (e.g. a
         period so short that the torso's Newton steps overflow) is a failed attempt."""
-        spec = spec.validated(self.model.params.leg_length_m)
+        spec = spec.validated(self.model.params)
         if spec.method == "collocation":
             from .collocation import plan_collocation  # the cross-check; imports lazily
             fourier = self.plan(spec.replace(method="fourier-sqp"), warm_start, use_last)

@@ -14,7 +14,7 @@ from biped_planner.model.params import load_params
 
 ANYTHING = st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=5),
                      st.lists(st.floats(), max_size=3))
-LEG_M = load_params().leg_length_m
+ROBOT = load_params()
 
 
 @settings(max_examples=300, deadline=None)
@@ -52,7 +52,7 @@ SPEC_FIELDS = [f for f in GaitSpec.__dataclass_fields__ if f != "request_id"]
 def test_a_bad_gait_field_is_named(field, value):
     spec = GaitSpec().replace(**{field: value})
     try:
-        assert spec.validated(LEG_M) is spec
+        assert spec.validated(ROBOT) is spec
     except GaitSpecError as exc:
         assert str(exc).startswith(f"{field}: "), (field, value, str(exc))
 

@@ -177,7 +177,7 @@ def test_more_modes_than_the_limit_are_refused_naming_it(modes):
     """A request for 8 modes compiled for ~120 s and then failed; beyond MAX_MODES (4: the
     most that tests plan) is refused at validation, before any build."""
     with pytest.raises(GaitSpecError) as err:
-        GaitSpec(modes=modes).validated(default_model().params.leg_length_m)
+        GaitSpec(modes=modes).validated(default_model().params)
     assert str(err.value) == f"modes: must be an integer <= {MAX_MODES}, got {modes}"
 
 

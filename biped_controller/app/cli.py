@@ -12,7 +12,7 @@ from pathlib import Path
 
 from biped_controller.app.demo import DemoConfig
 from biped_controller.control.config import MODES
-from biped_planner.checks import arg_type, integer, number
+from biped_planner.checks import OneLineParser, arg_type, integer, number
 from biped_planner.gait import METHODS, TORSO_MODES, GaitSpec, PlannerOptions
 
 EXIT_BAD_INPUT = 2
@@ -22,8 +22,11 @@ class UsageError(Exception):
     """Bad user input; printed as one line, exit code 2."""
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # argparse's own errors: one line, exit 2
+class _Parser(OneLineParser):
+    """The ``biped`` parsers: argparse's own errors are one line, exit 2, named ``biped``."""
+
+    def error(self, message):
+        """Print ``message`` as one line and exit 2."""
         sys.stderr.write(f"biped: error: {message}\n")
         raise SystemExit(EXIT_BAD_INPUT)
 
@@ -78,9 +81,14 @@ def _planner_from_args(args):
 
 
 def _cmd_plan(args) -> int:
+    from biped_planner.fileio import check_output_file
+
     spec = _spec_from_args(args)
+    for field_name in ("json", "plot"):              # output files: checked before the work
+        if getattr(args, field_name):
+            check_output_file(field_name, getattr(args, field_name))
     planner = _planner_from_args(args)
-    spec = spec.validated(planner.model.params.leg_length_m)   # bad input: exit 2 before any build
+    spec = spec.validated(planner.model.params)   # bad input: exit 2 before any build
     plan = planner.plan(spec)
     sys.stdout.write(
         f"{'OK' if plan.success else 'FAILED'}: {plan.message}\n"
@@ -170,15 +178,20 @@ def _cmd_bench(args) -> int:
             raise UsageError("bag: give the bag to replay: biped bench replay --bag BAG")
         res = bench_replay(args.bag, rate=args.rate, repeats=args.repeats, print_fn=say)
         return 0 if not any(r["lost"] for r in res["runs"]) else 1
+    if args.what == "memory":
+        from biped_controller.app.bench.memory import DEFAULT_STEPS, bench_memory
+
+        res = bench_memory(args.bag, steps=args.steps if args.steps is not None
+                           else DEFAULT_STEPS, print_fn=say)
+        return 0 if res["analyze_rc"] == 0 else 1
     from biped_controller.app.bench.loop import bench_loop
 
-    bench_loop(steps=args.steps, out=say)
+    bench_loop(steps=args.steps if args.steps is not None else 10, out=say)
     return 0
 
 
 def _cmd_demo(args) -> int:
     from biped_controller.app.demo import (
-        check_output_file,
         demo_environment,
         mass_factors_for,
         run_demo,
@@ -186,6 +199,7 @@ def _cmd_demo(args) -> int:
         write_json,
     )
     from biped_controller.app.recorder_process import RecorderDied
+    from biped_planner.fileio import check_output_file
     from biped_planner.model.params import load_params
 
     factors = mass_factors_for(args.mass_scale, args.mass_seed)
@@ -195,7 +209,7 @@ def _cmd_demo(args) -> int:
                      replan_at_step=args.replan_at_step, eigenvalue=not args.no_eigenvalue,
                      bag_dir=None if args.no_bag else (args.bag or ""),
                      domain_id=args.domain_id)
-    cfg.validated(load_params().leg_length_m)        # bad input: exit 2 before anything starts
+    cfg.validated(load_params())                     # bad input: exit 2 before anything starts
     if args.json:                                    # the results must not be lost at the end
         check_output_file("json", args.json)
     demo_environment()
@@ -236,6 +250,10 @@ def _cmd_analyze(args) -> int:
 
 
 def _cmd_bag(args) -> int:
+    if args.what == "check":
+        from biped_controller.bags.check import main as check_main
+
+        return check_main(list(args.args))
     from biped_controller.bags.recover import main as recover_main
 
     return recover_main(list(args.args))
@@ -280,7 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="plan one optimal step (the paper's method)")
     _add_gait_arguments(p)
     p.add_argument("--json", metavar="FILE", help="write the plan as JSON")
-    p.add_argument("--plot", metavar="FILE",
+    p.add_argument("--plot", metavar="FILE.png",
                    help="write a PNG: stick figure, joint angles, torques")
     p.set_defaults(func=_cmd_plan)
 
@@ -291,8 +309,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_figures)
 
     p = sub.add_parser("bench", help="benchmarks that print measured figures")
-    p.add_argument("what", choices=["planner", "loop", "recorder", "replay"])
-    p.add_argument("--bag", metavar="BAG", help="replay: the bag (folder or .mcap) to replay")
+    p.add_argument("what", choices=["planner", "loop", "recorder", "replay", "memory"])
+    p.add_argument("--bag", metavar="BAG",
+                   help="replay: the bag (folder or .mcap) to replay; memory: the bag to analyse "
+                        "(recorded there first if it does not exist; none: a temporary 200-step "
+                        "bag, removed afterwards)")
     p.add_argument("--rate", type=arg_type(number, gt=0), default=1.0,
                    help="replay: playback speed factor")
     p.add_argument("--rates", type=arg_type(number, gt=0), nargs="+",
@@ -301,8 +322,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="recorder: seconds per rate")
     p.add_argument("--repeats", type=arg_type(integer, int, ge=1), default=5,
                    help="planner, replay: runs per figure")
-    p.add_argument("--steps", type=arg_type(integer, int, ge=1), default=10,
-                   help="loop: steps to walk")
+    p.add_argument("--steps", type=arg_type(integer, int, ge=1), default=None,
+                   help="loop: steps to walk (default 10); memory: steps of the recorded walk "
+                        "(default 200)")
     p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("demo", help="walk the robot: planner, controller and plant nodes "
@@ -342,10 +364,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR")
     p.set_defaults(func=_cmd_analyze)
 
-    p = sub.add_parser("bag", help="bag tools: recover a killed recorder's bag")
-    p.add_argument("what", choices=["recover"])
+    p = sub.add_parser("bag", help="bag tools: check a bag (read-only), recover a damaged or "
+                       "killed recorder's bag")
+    p.add_argument("what", choices=["check", "recover"])
     p.add_argument("args", nargs=argparse.REMAINDER,
-                   help="BAG [--out DIR] [--compression zstd|lz4|none]")
+                   help="BAG (check) | BAG [--out DIR] [--compression zstd|lz4|none] (recover)")
     p.set_defaults(func=_cmd_bag)
 
     p = sub.add_parser("replay", help="play a rosbag2 MCAP bag into the graph (as ros2 bag play)")

@@ -29,7 +29,6 @@ import dataclasses
 import json
 import os
 import signal
-import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -42,6 +41,7 @@ from biped_planner import checks
 from biped_planner.fileio import write_text_atomic
 from biped_planner.gait import GaitSpec
 from biped_planner.model.joints import ACTUATED_JOINTS
+from biped_planner.model.params import RobotParams
 
 #: Per-link mass factors of ``--mass-seed K``: uniform in this range, seeded with K.
 MASS_SEED_RANGE = (0.9, 1.1)
@@ -101,11 +101,12 @@ class DemoConfig:
         """When the push comes (s of sim time)."""
         return self.push_time_s if self.push_time_s is not None else 4.5 * self.period_s
 
-    def validated(self, leg_length_m: float) -> "DemoConfig":
-        """Check every field for a robot with legs of ``leg_length_m``; raise FieldError
-        naming the first bad one. Returns self."""
+    def validated(self, robot: RobotParams) -> "DemoConfig":
+        """Check every field for ``robot``; raise FieldError naming the first bad one.
+        Returns self."""
+        leg_length_m = robot.leg_length_m
         checks.integer("steps", self.steps, ge=1, le=MAX_STEPS)
-        GaitSpec(stride_m=self.stride_m, period_s=self.period_s).validated(leg_length_m)
+        GaitSpec(stride_m=self.stride_m, period_s=self.period_s).validated(robot)
         checks.numbers("mass_factors", self.mass_factors, length=5, gt=0)
         checks.number("push_ns", self.push_ns)
         if self.push_time_s is not None:
@@ -119,28 +120,6 @@ class DemoConfig:
             checks.integer("domain_id", self.domain_id, ge=0, le=232)
         checks.number("probe_s", self.probe_s, ge=0)
         return self
-
-
-def check_output_file(field_name: str, path) -> Path:
-    """Check that ``path`` can be written later (before the work that fills it is done): not a
-    folder, and its folder (or the first existing one above it) takes a new file (a probe file
-    of ours is created there and removed). FieldError naming ``field_name`` if not."""
-    path = Path(path)
-    if path.is_dir():
-        raise checks.FieldError(f"{field_name}: {path} is a folder, not a file")
-    parent = path.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise checks.FieldError(f"{field_name}: cannot create {path}: {parent} is not a folder")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=parent)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise checks.FieldError(f"{field_name}: cannot write {path}: {exc.strerror or exc}") \
-            from None
-    return path
 
 
 class _CtrlC:

@@ -77,6 +77,16 @@ class RobotParams:
         """Shank plus thigh (m): the longest span of a leg."""
         return self.shank.length_m + self.thigh.length_m
 
+    @property
+    def max_swing_foot_speed_mps(self) -> float:
+        """The fastest the swing foot can move relative to the stance foot with every joint
+        within the speed limit (m/s): absolute link rates add up joint rates along the chain
+        (|phi_i'| <= i v_max), and the foot's speed is at most sum L_i |phi_i'| over the links
+        between the feet (1, 2, 4, 5). A step needs 2 S / t_f on average: a period below
+        2 S / this is impossible, whatever the planner does."""
+        shank, thigh = self.shank.length_m, self.thigh.length_m
+        return self.velocity_limit_radps * (1 * shank + 2 * thigh + 4 * thigh + 5 * shank)
+
     def with_factors(self, mass_factors=None, inertia_factors=None) -> "RobotParams":
         """A copy with per-chain-link mass / inertia factors (plant model mismatch)."""
         mf = self.mass_factors if mass_factors is None else mass_factors

@@ -107,7 +107,7 @@ class PlannerNode(Node):
         params = load_params(params_file or None)
         # the start-up gait: its fields are parameters of the same names
         self._startup = GaitSpec(**{f: self.get_parameter(f).value for f in SPEC_FIELDS},
-                                 request_id="startup").validated(params.leg_length_m)
+                                 request_id="startup").validated(params)
         self.model = BipedModel(params)
         self.planner = Planner(self.model, options, progress=lambda m: self.get_logger().info(m))
         self.planner.validate(self._startup)
@@ -161,7 +161,7 @@ class PlannerNode(Node):
             self._answer(failure_msg(None, msg.request_id, f"request: {exc}"))
             return
         try:               # the fields (cheap); the swing path's feasibility when it is solved
-            spec = spec.validated(self.model.params.leg_length_m)
+            spec = spec.validated(self.model.params)
         except GaitSpecError as exc:
             self.get_logger().warning(f"request '{msg.request_id}' rejected: {exc}")
             self._answer(failure_msg(spec, msg.request_id, str(exc)))

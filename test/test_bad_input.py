@@ -1,0 +1,154 @@
+"""Every bad input is refused the same way, before any work: exit code 2, one line on stderr
+that names the field, no traceback, nothing written. A table of bad arguments for every `biped`
+subcommand, and of bad node parameters (in-process through the formatter of the node
+executables, plus one executable per node in a subprocess)."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import ros_env
+
+#: (arguments, the field the one line must name). {tmp} is the test's own empty folder.
+CLI_CASES = [
+    (["plan", "--period", "-1"], "period_s"),
+    (["plan", "--period", "1e-7"], "period_s"),
+    (["plan", "--modes", "0"], "modes"),
+    (["plan", "--modes", "5"], "modes"),
+    (["plan", "--stride", "nan"], "stride_m"),
+    (["plan", "--method", "x"], "method"),
+    (["plan", "--torso", "rigid"], "torso"),
+    (["plan", "--nodes", "4"], "nodes"),
+    (["plan", "--multi-start", "-1"], "multi_start"),
+    (["plan", "--params", "{tmp}/missing.yaml"], "missing.yaml"),
+    (["plan", "--json", "/dev/null/plan.json"], "json"),
+    (["plan", "--plot", "{tmp}"], "plot"),
+    (["model", "--params", "{tmp}/missing.yaml"], "missing.yaml"),
+    (["model", "--urdf", "bogus"], "urdf"),
+    (["figures", "--out", "{tmp}/figs", "--weights", "abc"], "weights"),
+    (["figures", "--out", "{tmp}/figs", "--weights", ""], "weights"),
+    (["figures", "--out", "{tmp}/figs", "--weights", "1,-1"], "weights"),
+    (["bench", "recorder", "--rates", "0"], "rates"),
+    (["bench", "recorder", "--rates", "-100"], "rates"),
+    (["bench", "recorder", "--duration", "-1"], "duration"),
+    (["bench", "loop", "--steps", "0"], "steps"),
+    (["bench", "planner", "--repeats", "0"], "repeats"),
+    (["bench", "replay"], "bag"),
+    (["bench", "replay", "--bag", "{tmp}/none", "--rate", "nan"], "rate"),
+    (["demo", "--steps", "0"], "steps"),
+    (["demo", "--steps", "99999999999999999999"], "steps"),
+    (["demo", "--stride", "-1"], "stride_m"),
+    (["demo", "--period", "0"], "period_s"),
+    (["demo", "--mass-scale", "0"], "mass_scale"),
+    (["demo", "--mass-seed", "-1"], "mass_seed"),
+    (["demo", "--mass-scale", "1.1", "--mass-seed", "3"], "mass_scale"),
+    (["demo", "--push", "nan"], "push_ns"),
+    (["demo", "--push-time", "-1"], "push_time_s"),
+    (["demo", "--push-time", "nan"], "push_time_s"),
+    (["demo", "--replan-at-step", "-1"], "replan_at_step"),
+    (["demo", "--mode", "fast"], "mode"),
+    (["demo", "--bag", "{tmp}/bag", "--no-bag"], "bag"),
+    (["demo", "--no-bag", "--json", "/dev/null/out.json"], "json"),
+    (["analyze", "{tmp}/none", "--out", "{tmp}/out"], "none"),
+    (["bag", "recover", "{tmp}/none"], "none"),
+    (["bag", "check", "{tmp}/none"], "none"),
+    (["replay", "{tmp}/none"], "none"),
+    (["replay", "{tmp}/none", "--rate", "nan"], "rate"),
+    (["replay", "{tmp}/none", "--start-offset", "nan"], "start-offset"),
+    (["node", "walker"], "name"),
+]
+
+
+@pytest.mark.parametrize("argv, field", CLI_CASES, ids=[" ".join(a) for a, _ in CLI_CASES])
+def test_cli_refuses_bad_arguments_in_one_line(argv, field, tmp_path, domain):
+    work = tmp_path / "work"
+    work.mkdir()
+    args = [a.format(tmp=work) for a in argv]
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", *args],
+                       capture_output=True, text=True, timeout=120, cwd=work,
+                       env=ros_env(domain))
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.returncode == 2, (r.returncode, r.stdout[-500:], r.stderr[-2000:])
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert "error" in lines[0] and field in lines[0], lines[0]
+    assert sorted(p.name for p in work.iterdir()) == [], "something was written"
+
+
+def _node_cases():
+    from rclpy.parameter import Parameter as P
+
+    from biped_controller.nodes.controller_node import ControllerNode
+    from biped_controller.nodes.plant_node import PlantNode
+    from biped_controller.nodes.recorder_node import RecorderNode
+    from biped_controller.nodes.replay_node import ReplayNode
+    from biped_planner.nodes.description_node import DescriptionNode
+    from biped_planner.nodes.planner_node import PlannerNode
+
+    quiet = [P("plan_at_startup", value=False)]
+    return [
+        (PlannerNode, quiet + [P("nodes", value="abc")], "nodes"),
+        (PlannerNode, quiet + [P("nodes", value=0)], "nodes"),
+        (PlannerNode, quiet + [P("stride_m", value="abc")], "stride_m"),
+        (PlannerNode, quiet + [P("markers_rate_hz", value=0.0)], "markers_rate_hz"),
+        (PlannerNode, quiet + [P("trajectory_rate_hz", value=0.0)], "trajectory_rate_hz"),
+        (PlannerNode, quiet + [P("period_s", value=-0.6)], "period_s"),
+        (DescriptionNode, [P("urdf", value="both")], "urdf"),
+        (ControllerNode, [P("mode", value="bogus")], "mode"),
+        (ControllerNode, [P("kp", value=[1.0, 2.0])], "kp"),
+        (ControllerNode, [P("state_timeout_s", value=-1.0)], "state_timeout_s"),
+        (PlantNode, [P("control_period_s", value=0.0)], "control_period_s"),
+        (PlantNode, [P("mass_factors", value=[1.0, -1.0])], "mass_factors"),
+        (PlantNode, [P("delay_periods", value=-1)], "delay_periods"),
+        (PlantNode, [P("mu", value="high")], "mu"),
+        (RecorderNode, [P("chunk_size", value=0)], "chunk_size"),
+        (RecorderNode, [P("queue_depth", value=-1)], "queue_depth"),
+        (RecorderNode, [P("compression", value="gzip")], "compression"),
+        (RecorderNode, [P("regex", value="(unclosed")], "regex"),
+        (ReplayNode, [], "bag"),
+        (ReplayNode, [P("bag", value="/no/such/bag")], "bag"),
+    ]
+
+
+def test_node_parameters_are_refused_naming_the_parameter(ros, tmp_path, monkeypatch):
+    """In-process, through the formatter the executables use (run_node's): every case is a
+    ValueError/OSError naming the parameter, or an rclpy parameter exception formatted so."""
+    from rclpy.exceptions import ParameterException
+
+    from biped_planner.ros.runtime import parameter_error
+
+    monkeypatch.chdir(tmp_path)                      # the recorder's default bag folder
+    wrong = []
+    for node_class, overrides, field in _node_cases():
+        try:
+            ros.add(node_class(context=ros.context, parameter_overrides=overrides))
+        except ParameterException as exc:
+            line = parameter_error(exc)
+        except (ValueError, OSError) as exc:
+            line = str(exc)
+        else:
+            line = "(accepted)"
+        if not (line.startswith(f"{field}: ") or f" {field}" in line) or "\n" in line:
+            wrong.append((node_class.__name__, field, line))
+    assert wrong == []
+    assert list(tmp_path.iterdir()) == []
+
+
+NODE_EXECUTABLE_CASES = [
+    ("biped_planner.nodes.planner_node", ["-p", "nodes:=abc"], "nodes"),
+    ("biped_planner.nodes.planner_node", ["-p"], "-p"),
+    ("biped_planner.nodes.description_node", ["-p", "urdf:=both"], "urdf"),
+]
+
+
+@pytest.mark.parametrize("module, params, field", NODE_EXECUTABLE_CASES,
+                         ids=[f"{m.rsplit('.', 1)[1]} {' '.join(p)}"
+                              for m, p, _ in NODE_EXECUTABLE_CASES])
+def test_node_executables_refuse_in_one_line(module, params, field, domain, tmp_path):
+    r = subprocess.run([sys.executable, "-m", module, "--ros-args", *params],
+                       capture_output=True, text=True, timeout=120, env=ros_env(domain),
+                       cwd=tmp_path)
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.returncode == 2, r.stderr
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert lines[0].startswith(module.rsplit(".", 1)[1] + ": error: ") and field in lines[0]
+    assert list(Path(tmp_path).iterdir()) == []
