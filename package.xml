@@ -16,6 +16,8 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>biped_msgs</exec_depend>
+  <!-- biped demo --domain-id auto -->
+  <exec_depend>domain_coordinator</exec_depend>
   <!-- Python libraries with rosdep keys (setup.py's install_requires) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -115,15 +115,15 @@ class GaitSpec:
             checks.number(name, getattr(self, name), **err)
         checks.number("period_s", self.period_s, gt=0, **err)
         checks.number("stride_m", self.stride_m, gt=0, **err)
+        if self.stride_m >= leg_length_m:
+            raise GaitSpecError(f"stride_m: {self.stride_m} m is beyond the legs' reach "
+                                f"(both feet on the ground need stride < {leg_length_m:.3g} m)")
         shortest_s = 2 * self.stride_m / robot.max_swing_foot_speed_mps
         if self.period_s < shortest_s:
             raise GaitSpecError(
                 f"period_s: a {self.stride_m:g} m step in {self.period_s:g} s needs the swing "
                 f"foot faster than the joint speed limit "
                 f"({robot.velocity_limit_radps:g} rad/s) allows: period_s >= {shortest_s:.3g} s")
-        if self.stride_m >= leg_length_m:
-            raise GaitSpecError(f"stride_m: {self.stride_m} m is beyond the legs' reach "
-                                f"(both feet on the ground need stride < {leg_length_m:.3g} m)")
         checks.number("impulse_weight", self.impulse_weight, ge=0, **err)
         checks.number("swing_height_m", self.swing_height_m, gt=0, lt=0.5 * leg_length_m, **err)
         checks.number("touchdown_speed_mps", self.touchdown_speed_mps, ge=0, **err)

@@ -16,7 +16,8 @@ def demo_run(tmp_path_factory):
 
     bag = tmp_path_factory.mktemp("runs") / "demo_bag"
     with domain_id() as domain:
-        r = run_demo(DemoConfig(steps=4, eigenvalue=False, bag_dir=str(bag), domain_id=domain),
+        r = run_demo(DemoConfig(steps=4, eigenvalue=False, bag_dir=str(bag), domain_id=domain,
+                                probe_s=0),
                      progress=lambda line: None)
     assert r["steps_walked"] == 4 and not r["fell"]
     return r

@@ -7,6 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from biped_planner.fourier_nlp import FourierTranscription
 from biped_planner.gait import MAX_MODES, GaitSpec, GaitSpecError, PlannerOptions
 from biped_planner.model import RELABEL, default_model
 from biped_planner.model.urdf import shipped_urdf_path
@@ -199,13 +200,17 @@ def test_failed_and_extreme_requests_leave_no_state_behind():
     """The issue's sequence: t_f = 1e-9 s, W = 1e300, S = 0.35 m in t_f = 0.2 s, then a valid
     S = 0.21 m, which failed ("constraint violation 2.47e+08"; here 9.7e+08 after W = 1e300
     alone, or 24 iterations instead of 10 after the whole sequence) because the solvers kept
-    their state (qpOASES hot-starts from the last QP's working set). Now the good request
-    gives the same J and iteration count as on a fresh Planner, bit for bit."""
+    their state (qpOASES hot-starts from the last QP's working set). t_f = 1e-9 s is now
+    refused before any work (the swing foot would outrun the joint speed limit), so t_f =
+    0.01 s, just above that bound, takes its place as a request the solver fails on. The good
+    request gives the same J and iteration count as on a fresh Planner, bit for bit."""
     good = GaitSpec(stride_m=0.21)
     fresh = Planner().plan(good)
     assert fresh.success, fresh.message
     planner = Planner()
-    for bad in (GaitSpec(period_s=1e-9), GaitSpec(impulse_weight=1e300),
+    with pytest.raises(GaitSpecError, match="^period_s: "):
+        planner.plan(GaitSpec(period_s=1e-9))
+    for bad in (GaitSpec(period_s=0.01), GaitSpec(impulse_weight=1e300),
                 GaitSpec(stride_m=0.35, period_s=0.2)):
         p = planner.plan(bad)
         assert not p.success, bad
@@ -216,11 +221,14 @@ def test_failed_and_extreme_requests_leave_no_state_behind():
     np.testing.assert_array_equal(np.r_[after.alpha, after.beta], np.r_[fresh.alpha, fresh.beta])
 
 
-def test_a_period_too_short_to_evaluate_is_a_failed_plan_not_an_exception(planner):
-    """t_f = 1e-7 s: at the perturbed multi-start the torso BVP's Newton steps overflow and
-    CasADi raised from the pipeline's evaluation (a traceback from `biped plan`); a start
-    that cannot be evaluated is now a failed attempt."""
-    p = planner.plan(GaitSpec(period_s=1e-7), use_last=False)
+def test_a_start_that_cannot_be_evaluated_is_a_failed_plan_not_an_exception(monkeypatch):
+    """Where CasADi raises from the pipeline's evaluation (it did at t_f = 1e-7 s, before
+    such periods were refused: the torso BVP's Newton steps overflowed at the perturbed
+    multi-start, and `biped plan` printed a traceback), the start is a failed attempt."""
+    def overflow(self, x, p):
+        raise RuntimeError("Error in Function::call for 'pipeline': non-finite")
+    monkeypatch.setattr(FourierTranscription, "evaluate", overflow)
+    p = Planner().plan(GaitSpec(), use_last=False)
     assert not p.success and p.message.startswith("no converged plan"), p.message
 
 
@@ -237,11 +245,12 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path):
         assert "Traceback" not in r.stderr
 
 
-def test_cli_plan_of_a_period_too_short_fails_without_a_traceback():
-    """`biped plan --period 1e-7`: a valid request the robot cannot walk: FAILED, exit 1, the
-    reason on stdout, nothing of the solvers' own output (qpOASES printed its errors)."""
+def test_cli_plan_the_solver_fails_on_exits_1_without_a_traceback():
+    """`biped plan --period 0.01`: a valid request (just above the joint-speed bound) the
+    robot cannot walk: FAILED, exit 1, the reason on stdout, nothing of the solvers' own
+    output (qpOASES printed its errors)."""
     r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "plan", "--period",
-                        "1e-7"], capture_output=True, text=True, timeout=120)
+                        "0.01"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 1, r.stdout + r.stderr
     assert "Traceback" not in r.stderr, r.stderr
     assert r.stdout.startswith("FAILED: no converged plan"), r.stdout

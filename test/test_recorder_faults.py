@@ -219,7 +219,8 @@ def test_sigkill_of_the_recorder_child_mid_walk(tmp_path, domain):
 
     bag = tmp_path / "killed"
     killer = _Killer(at_step=3)
-    r = run_demo(DemoConfig(steps=8, eigenvalue=False, bag_dir=str(bag), domain_id=domain),
+    r = run_demo(DemoConfig(steps=8, eigenvalue=False, bag_dir=str(bag), domain_id=domain,
+                            probe_s=0),
                  progress=killer)
     assert killer.sim_s is not None, killer.lines
     assert r["recorder_error"] == "the recorder process died (killed by SIGKILL)"
@@ -283,7 +284,7 @@ def test_a_full_disk_under_the_demo_recorder(small_disk, domain, capfd):
     disk, _how = small_disk
     lines = []
     r = run_demo(DemoConfig(steps=8, eigenvalue=False, bag_dir=str(disk / "bag"),
-                            domain_id=domain), progress=lines.append)
+                            domain_id=domain, probe_s=0), progress=lines.append)
     err = capfd.readouterr().err
     assert "disk full" in r["recorder_error"] and r["bag_finished"] is True, r
     assert r["steps_walked"] < 8 and "analysis" not in r
@@ -315,7 +316,7 @@ def test_another_graph_in_the_domain_is_refused_before_anything_starts(ros, tmp_
     assert text.startswith(f"domain_id: ROS domain {ros.domain_id} is in use: /plant publish")
     assert "/joint_states" in text and "ROS_DOMAIN_ID=" in text and "--domain-id auto" in text
     assert "\n" not in text and not bag.exists()
-    assert time.monotonic() - t0 < 15.0                    # no walk, no solve: ~1 s
+    assert time.monotonic() - t0 < 15.0                    # no walk, no solve: found in 0.2-3.7 s
 
 
 def test_biped_demo_in_a_busy_domain_exits_2_in_one_line(ros, tmp_path):

@@ -16,12 +16,14 @@ from biped_planner.model.joints import ACTUATED_JOINTS
 
 VENV = Path(sys.prefix)
 QUIET = {"progress": lambda line: None}
+# probe_s=0 below: each test walks in its own domain (domain_coordinator), so there is no other
+# graph to look for; the look itself is tested in test_recorder_faults.py
 STRIDE_M = GaitSpec().stride_m
 
 
 @pytest.mark.slow
 def test_demo_walks_20_steps_over_topics(domain):
-    r = run_demo(DemoConfig(steps=20, bag_dir=None, domain_id=domain), **QUIET)
+    r = run_demo(DemoConfig(steps=20, bag_dir=None, domain_id=domain, probe_s=0), **QUIET)
     assert r["steps_walked"] == 20 and not r["fell"], r["fall_reason"]
     assert r["step_map_eigenvalue"] < 1.0                          # stable; measured 0.41
     assert set(r["rms_tracking_error_rad"]) == set(ACTUATED_JOINTS)
@@ -34,7 +36,7 @@ def test_demo_walks_20_steps_over_topics(domain):
 def test_replanning_request_on_the_topic_is_taken_at_a_step_boundary(domain):
     longer_m = 1.2 * STRIDE_M
     r = run_demo(DemoConfig(steps=17, replan_stride_m=longer_m, replan_at_step=5,
-                            eigenvalue=False, bag_dir=None, domain_id=domain), **QUIET)
+                            eigenvalue=False, bag_dir=None, domain_id=domain, probe_s=0), **QUIET)
     assert r["steps_walked"] == 17 and not r["fell"], r["fall_reason"]
     assert r["plans_used"] == 2
     strides = np.diff(r["footholds_m"])
@@ -87,7 +89,8 @@ def test_separate_processes_reproduce_the_one_process_run(domain, ros, tmp_path)
     from biped_planner.ros.qos import RELIABLE
 
     steps = 5
-    embedded = run_demo(DemoConfig(steps=steps, eigenvalue=False, bag_dir=None, domain_id=domain),
+    embedded = run_demo(DemoConfig(steps=steps, eigenvalue=False, bag_dir=None, domain_id=domain,
+                                    probe_s=0),
                         **QUIET)
     probe = ros.add(rclpy.create_node("probe", context=ros.context))
     stamps = {"state": None, "answer": None}
@@ -134,7 +137,7 @@ def test_separate_processes_reproduce_the_one_process_run(domain, ros, tmp_path)
     ids=["x1.1", "x0.9"] + [f"seed{k}" for k in range(5)])
 def test_demo_with_model_mismatch_walks_20_steps(domain, factors):
     r = run_demo(DemoConfig(steps=20, mass_factors=factors, eigenvalue=False, bag_dir=None,
-                            domain_id=domain), **QUIET)
+                            domain_id=domain, probe_s=0), **QUIET)
     assert r["steps_walked"] == 20 and not r["fell"], (factors, r["fall_reason"])
 
 
@@ -142,7 +145,7 @@ def test_demo_with_model_mismatch_walks_20_steps(domain, factors):
 @pytest.mark.parametrize("impulse_ns", [0.3, -0.3])
 def test_demo_push_at_mid_step_then_ten_more_steps(domain, impulse_ns):
     cfg = DemoConfig(steps=16, push_ns=impulse_ns, eigenvalue=False, bag_dir=None,
-                     domain_id=domain)
+                     domain_id=domain, probe_s=0)
     r = run_demo(cfg, **QUIET)
     assert r["steps_walked"] == 16 and not r["fell"], r["fall_reason"]
     assert sum(t > cfg.push_time for t in r["step_times_s"]) >= 10    # the middle of step 5

@@ -51,10 +51,13 @@ MAX_STEPS = 2**63 - 1
 #: clock, the commands, the plan in force (a second demo, or a replay of a demo's bag).
 GRAPH_TOPICS = ("/clock", "/joint_states", "/biped/imu", "/biped/contact", "/biped/command",
                 "/biped/gait_plan")
-#: How long the demo looks for such a graph before it starts (s). A running graph was seen
-#: 116-136 ms after a fresh context started here (7 of 8 tries; once 2.5 s): the plant and
-#: controller also warn if a second publisher of their inputs appears while walking.
-PROBE_S = 0.5
+#: How long the demo looks for such a graph before it starts (s). A fresh participant here
+#: saw an existing publisher of /clock after 0.13-0.30 s in 64 of 72 tries, but after 1.5-3.7 s
+#: in the other 8 (Fast DDS, 2026-12-15, 2 cores; more initial announcements did not help:
+#: the late ones wait for a periodic re-announcement, every 3 s): 0.5 s missed a running demo
+#: about one time in nine. The plant and controller also warn if a second publisher of their
+#: inputs appears while walking.
+PROBE_S = 4.0
 
 
 class DomainInUse(checks.FieldError):
@@ -161,6 +164,9 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
                      f"{cfg.domain_id} shows it in ros2 topic echo, RViz, Foxglove")
         ctrl_c = stack.enter_context(_CtrlC())
         context = stack.enter_context(ros_context(domain_id=cfg.domain_id))
+        if cfg.probe_s > 0:
+            progress(f"looking {cfg.probe_s:g} s for another graph in ROS domain "
+                     f"{context.get_domain_id()}")
         check_domain_free(context, cfg.probe_s)
         result, plan = _walk(cfg, context, ctrl_c.requested, progress)
         result["ros_domain_id"] = int(context.get_domain_id())
