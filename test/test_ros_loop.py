@@ -131,10 +131,13 @@ def test_separate_processes_reproduce_the_one_process_run(domain, ros, tmp_path)
         assert ctl_summary["rms_tracking_error_rad"][joint] == pytest.approx(value, abs=1e-9)
 
 
+# Over ROS: the uniform factors and one seeded per-link draw (the factors reach the plant node
+# as parameters); all seven mismatches, the five seeded draws included, walk without ROS in
+# test_closed_loop.py::test_model_mismatch_walks_20_steps, with the same plant and controller
+# cores (15-35 s each over ROS here, ~2 s without).
 @pytest.mark.slow
-@pytest.mark.parametrize("factors", [(1.1,) * 5, (0.9,) * 5] + [
-    mass_factors_for(seed=k) for k in range(5)],
-    ids=["x1.1", "x0.9"] + [f"seed{k}" for k in range(5)])
+@pytest.mark.parametrize("factors", [(1.1,) * 5, (0.9,) * 5, mass_factors_for(seed=0)],
+                         ids=["x1.1", "x0.9", "seed0"])
 def test_demo_with_model_mismatch_walks_20_steps(domain, factors):
     r = run_demo(DemoConfig(steps=20, mass_factors=factors, eigenvalue=False, bag_dir=None,
                             domain_id=domain, probe_s=0), **QUIET)
