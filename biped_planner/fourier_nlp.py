@@ -19,8 +19,10 @@ of the step is a function of them (the paper's Fig. 3):
    Clenshaw-Curtis quadrature on the nodes.
 
 J is a sum of squares r(x)^T r(x); the solvers get the Gauss-Newton Hessian 2 J_r^T J_r.
-Stride, period, W and the swing path are NLP parameters, so one built solver serves every
-request with the same (modes, impulse on/off, torso mode, node count).
+Stride, period, W, the swing path and the robot (its :func:`~.model.dynamics.robot_vector`,
+coil-loss weights and limits) are NLP parameters, and so are the constraint bounds that
+depend on them (:meth:`FourierTranscription.bounds`): one built solver serves every request
+and every robot with the same (modes, impulse on/off, torso mode, node count, options).
 """
 from __future__ import annotations
 
@@ -36,25 +38,45 @@ import numpy as np
 from .compiled import compile_functions
 from .constraints import stack_constraints
 from .gait import GaitSpec, PlannerOptions
-from .model.dynamics import REL_FROM_ABS, BipedModel
+from .model.dynamics import (
+    N_ROBOT,
+    R_GRAVITY,
+    R_LENGTH,
+    R_MASS,
+    REL_FROM_ABS,
+    BipedModel,
+    generic_functions,
+)
 from .model.ik import leg_ik_function
 from .trajectory import Chebyshev, SwingPath, WaistBasis, swing_foot_state
 
-# NLP parameter vector layout
+# NLP parameter vector layout: the request's numbers, the objective scale, then the robot
 P_STRIDE, P_PERIOD, P_W, P_BUMP, P_TDK, P_FSCALE = range(6)
-N_PARAMS = 6
+P_ROBOT = slice(6, 6 + N_ROBOT)                      # model.dynamics.robot_vector
+P_R_OVER_KT2 = slice(6 + N_ROBOT, 10 + N_ROBOT)      # coil-loss weights of the 4 actuated joints
+P_EFFORT, P_VELOCITY = 10 + N_ROBOT, 11 + N_ROBOT    # joint limits (N m, rad/s)
+N_PARAMS = 12 + N_ROBOT
 
 
-def node_dynamics_function(model: BipedModel) -> ca.Function:
-    """Per-node map: leg pitches (+rates, accels) and torso (theta, theta', theta'') ->
-    (tau (5), ground force (2), q (5), qd (5), qdd (5))."""
+def robot_parameters(model: BipedModel) -> np.ndarray:
+    """The robot's slots of the NLP parameter vector (P_ROBOT .. P_VELOCITY), in order."""
+    return np.concatenate([model.robot, model.r_over_kt2,
+                           [model.effort_limit, model.velocity_limit]])
+
+
+def node_dynamics_function() -> ca.Function:
+    """Per-node map: leg pitches (+rates, accels), torso (theta, theta', theta'') and the
+    robot vector -> (tau (5), ground force (2), q (5), qd (5), qdd (5))."""
     phi_l, phid_l, phidd_l = ca.SX.sym("phi", 4), ca.SX.sym("phid", 4), ca.SX.sym("phidd", 4)
-    th = ca.SX.sym("torso", 3)
+    th, robot = ca.SX.sym("torso", 3), ca.SX.sym("robot", N_ROBOT)
+    fns = generic_functions()
     q, qd, qdd = _full_state(phi_l, phid_l, phidd_l, th)
-    tau = model.inverse_dynamics(q, qd, qdd)
-    force = model.ground_reaction(q, qd, qdd)
-    return ca.Function("node_dynamics", [phi_l, phid_l, phidd_l, th], [tau, force, q, qd, qdd],
-                       ["phi", "phid", "phidd", "torso"], ["tau", "force", "q", "qd", "qdd"])
+    tau = fns["inverse_dynamics"](q, qd, qdd, robot)
+    force = fns["ground_reaction"](q, qd, qdd, robot)
+    return ca.Function("node_dynamics", [phi_l, phid_l, phidd_l, th, robot],
+                       [tau, force, q, qd, qdd],
+                       ["phi", "phid", "phidd", "torso", "robot"],
+                       ["tau", "force", "q", "qd", "qdd"])
 
 
 def _full_state(phi_l, phid_l, phidd_l, th):
@@ -68,27 +90,30 @@ def _full_state(phi_l, phid_l, phidd_l, th):
             ca.mtimes(R, full(phidd_l, th[2])))
 
 
-def ankle_partials_function(model: BipedModel) -> ca.Function:
+def ankle_partials_function() -> ca.Function:
     """Per node: ankle torque (row 1 of the inverse dynamics) and its partials with respect
-    to the torso's (theta, theta', theta'')."""
+    to the torso's (theta, theta', theta''); last input the robot vector."""
     phi_l, phid_l, phidd_l = ca.SX.sym("phi", 4), ca.SX.sym("phid", 4), ca.SX.sym("phidd", 4)
-    th = ca.SX.sym("torso", 3)
+    th, robot = ca.SX.sym("torso", 3), ca.SX.sym("robot", N_ROBOT)
     q, qd, qdd = _full_state(phi_l, phid_l, phidd_l, th)
-    tau1 = model.inverse_dynamics(q, qd, qdd)[0]
-    return ca.Function("ankle_partials", [phi_l, phid_l, phidd_l, th],
+    tau1 = generic_functions()["inverse_dynamics"](q, qd, qdd, robot)[0]
+    return ca.Function("ankle_partials", [phi_l, phid_l, phidd_l, th, robot],
                        [tau1, ca.jacobian(tau1, th).T])
 
 
-def switch_residual_function(model: BipedModel) -> ca.Function:
+def switch_residual_function() -> ca.Function:
     """Eq. 14 as a residual: the passive-ankle row of the impulse-momentum equations at the
     switch, from the legs at t_f (12: pitches, rates) and at 0 and the torso ends
-    (theta(t_f), theta'(t_f), theta(0), theta'(0)); with its gradient in the torso ends."""
+    (theta(t_f), theta'(t_f), theta(0), theta'(0)); with its gradient in the torso ends.
+    Last input the robot vector."""
     legs_f, legs_0, ends = ca.SX.sym("legs_f", 8), ca.SX.sym("legs_0", 8), ca.SX.sym("ends", 4)
+    robot = ca.SX.sym("robot", N_ROBOT)
     zero4 = ca.SX.zeros(4)
     q_f, qd_f, _ = _full_state(legs_f[0:4], legs_f[4:8], zero4, ca.vertcat(ends[0], ends[1], 0))
     _, qd_0, _ = _full_state(legs_0[0:4], legs_0[4:8], zero4, ca.vertcat(ends[2], ends[3], 0))
-    res = model.switch_impulses(q_f, qd_f, qd_0)[2]
-    return ca.Function("switch_residual", [legs_f, legs_0, ends], [res, ca.jacobian(res, ends)])
+    res = generic_functions()["switch_impulses"](q_f, qd_f, qd_0, robot)[2]
+    return ca.Function("switch_residual", [legs_f, legs_0, ends, robot],
+                       [res, ca.jacobian(res, ends)])
 
 
 @dataclass
@@ -104,12 +129,13 @@ class SolveOutcome:
 
 
 class FourierTranscription:
-    """The NLP of one problem structure; call :meth:`solve` with a spec's numbers."""
+    """The NLP of one problem structure, for every robot; call :meth:`solve` with the
+    parameters of a request and a robot (:meth:`parameters`)."""
 
-    def __init__(self, model: BipedModel, modes: int, use_impulse: bool, torso: str,
+    def __init__(self, modes: int, use_impulse: bool, torso: str,
                  options: PlannerOptions, solver: str = "sqpmethod", progress=None):
         t0 = time.perf_counter()
-        self.model, self.options = model, options
+        self.options = options
         self.modes, self.use_impulse = modes, use_impulse
         self.torso, self.solver_name = torso, solver
         self.K = options.nodes
@@ -126,7 +152,7 @@ class FourierTranscription:
 
     # ------------------------------------------------------------------ graph
     def _build_graph(self, unit_basis: WaistBasis):
-        K, P, model, opt = self.K, self.n_cheb, self.model, self.options
+        K, P, opt = self.K, self.n_cheb, self.options
         cheb = Chebyshev(1.0)
         tau_nodes = cheb.lobatto_nodes(K)                  # normalised times s_k in [0, 1]
         self.unit_nodes = tau_nodes
@@ -154,10 +180,11 @@ class FourierTranscription:
         def row(u, v):
             return ca.horzcat(u, v).T               # (2 x K+1)
 
-        ik = leg_ik_function(model.lengths).map(K + 1)
+        robot = p[P_ROBOT]
+        ik = leg_ik_function().map(K + 1)
         phi, phid, phidd, reach = ik(row(hip_x, hip_z), row(hip_xd, hip_zd), row(hip_xdd, hip_zdd),
-                                     row(fx, fz), row(fxd, fzd), row(fxdd, fzdd))
-        dyn = node_dynamics_function(model).map(K + 1)
+                                     row(fx, fz), row(fxd, fzd), row(fxdd, fzdd), robot[R_LENGTH])
+        dyn = node_dynamics_function().map(K + 1)
         D = [ca.DM(cheb.matrix(tau_nodes, P, d)) for d in (0, 1, 2)]   # unit-time matrices
         bc_row = ca.DM(cheb.matrix([0.0], P, 0) - cheb.matrix([1.0], P, 0))
 
@@ -166,18 +193,18 @@ class FourierTranscription:
         # only through theta, theta', theta'' there), so a Newton step costs one pass over the
         # nodes and one (K+3)^2 solve. The first step from c = 0 is the linearisation about the
         # upright torso (the paper's Eq. 27): that is the "linear" mode.
-        ankle = ankle_partials_function(model).map(K + 1)
-        switch = switch_residual_function(model)
+        ankle = ankle_partials_function().map(K + 1)
+        switch = switch_residual_function()
         Dt = [D[0], D[1] / tf, D[2] / tf ** 2]                 # time-derivative matrices
         ends = ca.vertcat(Dt[0][K, :], Dt[1][K, :], Dt[0][0, :], Dt[1][0, :])
         legs_end = [ca.vertcat(phi[:, i], phid[:, i]) for i in (K, 0)]
 
         def residual_and_jacobian(cc):
             th = ca.vertcat(ca.mtimes(Dt[0], cc).T, ca.mtimes(Dt[1], cc).T, ca.mtimes(Dt[2], cc).T)
-            tau1, dtau1 = ankle(phi, phid, phidd, th)          # (1 x K+1), (3 x K+1)
+            tau1, dtau1 = ankle(phi, phid, phidd, th, robot)   # (1 x K+1), (3 x K+1)
             jac_nodes = sum(ca.repmat(dtau1[i, :].T, 1, P) * Dt[i] for i in range(3))
             th_ends = ca.mtimes(ends, cc)
-            mom, dmom = switch(legs_end[0], legs_end[1], th_ends)
+            mom, dmom = switch(legs_end[0], legs_end[1], th_ends, robot)
             R = ca.vertcat(tau1.T, ca.mtimes(bc_row, cc), mom)
             J = ca.vertcat(jac_nodes, bc_row, ca.mtimes(dmom, ends))
             return R, J
@@ -207,20 +234,21 @@ class FourierTranscription:
             return cc
 
         c_sol = newton(c_lin, True) if self.torso == "exact" else c_lin
-        leg = float(model.lengths[0] + model.lengths[1])
+        leg = robot[R_LENGTH][0] + robot[R_LENGTH][1]
         span2 = ca.vertcat((hip_x ** 2 + hip_z ** 2).T, ((hip_x - fx) ** 2 + (hip_z - fz) ** 2).T)
         w_q = ca.DM(np.sqrt(cc_unit)) * ca.sqrt(tf)                # sqrt of quadrature weights
-        w_j = ca.DM(np.sqrt(model.r_over_kt2))
-        mg = model.total_mass * model.gravity
-        mu, eff, vel = opt.mu, model.effort_limit, model.velocity_limit
+        w_j = ca.sqrt(p[P_R_OVER_KT2])
+        mg = ca.sum1(robot[R_MASS]) * robot[R_GRAVITY]
+        mu, eff, vel = opt.mu, p[P_EFFORT], p[P_VELOCITY]
         inf = np.inf
 
         def downstream(c_torso):
             """Torques, costs and constraints for a torso solution (Eqs. 29-39)."""
             th_sol = ca.vertcat(ca.mtimes(Dt[0], c_torso).T, ca.mtimes(Dt[1], c_torso).T,
                                 ca.mtimes(Dt[2], c_torso).T)
-            tau, force, q, qd, qdd = dyn(phi, phid, phidd, th_sol)
-            lam, du, mom_res, v_trailing = model.switch_impulses(q[:, K], qd[:, K], qd[:, 0])
+            tau, force, q, qd, qdd = dyn(phi, phid, phidd, th_sol, robot)
+            lam, du, mom_res, v_trailing = generic_functions()["switch_impulses"](
+                q[:, K], qd[:, K], qd[:, 0], robot)
             # cost: J = J_L + J_H as a sum of squares
             r_L = ca.vec(ca.mtimes(ca.diag(w_j), tau[1:5, :]) * ca.repmat(w_q.T, 4, 1))
             r_H = ca.sqrt(W) * du
@@ -250,7 +278,10 @@ class FourierTranscription:
         tau, force, q, qd, qdd = (main[k] for k in ("tau", "force", "q", "qd", "qdd"))
         lam, du, mom_res, v_trailing = (main[k] for k in ("lam", "du", "mom_res", "v_trailing"))
         J_L, J_H, r = main["J_L"], main["J_H"], main["r"]
-        g, self.lbg, self.ubg, self.constraint_blocks = stack_constraints(main["cons"])
+        g, lbg, ubg, self.constraint_blocks = stack_constraints(main["cons"])
+        # bounds that depend on the robot (leg length, limits) are functions of p
+        self.bounds_fn = ca.Function("bounds", [p], [lbg, ubg], ["p"], ["lbg", "ubg"])
+        self.n_constraints = g.numel()
         # The Hessian of the Lagrangian is taken from the same pipeline with the torso of
         # ``opt.hessian_newton_steps`` differentiable Newton steps from the linear solution
         # (0: the linearised torso's curvature; a model of the curvature only -- the gradients
@@ -371,12 +402,20 @@ class FourierTranscription:
         return _quiet(build)
 
     # ------------------------------------------------------------------ numbers
-    def parameters(self, spec: GaitSpec, swing: SwingPath, fscale: float) -> np.ndarray:
+    def parameters(self, spec: GaitSpec, swing: SwingPath, fscale: float,
+                   model: BipedModel) -> np.ndarray:
+        """The NLP parameter vector of a request for ``model``'s robot."""
         p = np.zeros(N_PARAMS)
         p[P_STRIDE], p[P_PERIOD], p[P_W] = spec.stride_m, spec.period_s, spec.impulse_weight
         p[P_BUMP], p[P_TDK] = swing.bump_m, swing.touchdown_speed_mps * swing.period_s
         p[P_FSCALE] = fscale
+        p[P_ROBOT.start:] = robot_parameters(model)
         return p
+
+    def bounds(self, p) -> tuple[np.ndarray, np.ndarray]:
+        """(lbg, ubg): the constraint bounds for the parameters p (they depend on the robot)."""
+        lbg, ubg = self.bounds_fn(p)
+        return np.asarray(lbg, float).ravel(), np.asarray(ubg, float).ravel()
 
     def initial_guess(self, spec: GaitSpec, hip_height_m: float = 0.36) -> np.ndarray:
         alpha = np.zeros(self.basis_size)
@@ -393,9 +432,11 @@ class FourierTranscription:
         out = self.eval_fn(x=x, p=p)
         return {k: np.asarray(v, float) for k, v in out.items()}
 
-    def violation(self, g) -> float:
+    def violation(self, g, p) -> float:
+        """The largest constraint violation of g for the parameters p (0 when feasible)."""
         g = np.asarray(g, float).ravel()
-        return float(np.max(np.concatenate([[0.0], self.lbg - g, g - self.ubg])))
+        lbg, ubg = self.bounds(p)
+        return float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
 
     def solve(self, x0, p, lam_x0=None, lam_g0=None) -> SolveOutcome:
         """Solve from x0 (and multipliers, if given). With the hybrid Hessian: Gauss-Newton
@@ -424,15 +465,17 @@ class FourierTranscription:
         return is_converged(out, self.options)
 
     def _run(self, solver, p, x0, lam_x0=None, lam_g0=None) -> SolveOutcome:
-        args = {"x0": x0, "p": p, "lbg": self.lbg, "ubg": self.ubg}
+        lbg, ubg = self.bounds(p)
+        args = {"x0": x0, "p": p, "lbg": lbg, "ubg": ubg}
         if lam_x0 is not None and lam_g0 is not None:
             args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
         t0 = time.perf_counter()
         try:
             sol = solver(**args) if self.options.verbose else _quiet(lambda: solver(**args))
         except RuntimeError as exc:                 # a solver that throws is a failed attempt
-            return SolveOutcome(np.asarray(x0, float), np.zeros(self.nx), np.zeros(len(self.lbg)),
-                                0, f"exception: {str(exc).splitlines()[-1][:200]}",
+            return SolveOutcome(np.asarray(x0, float), np.zeros(self.nx),
+                                np.zeros(self.n_constraints), 0,
+                                f"exception: {str(exc).splitlines()[-1][:200]}",
                                 time.perf_counter() - t0, math.inf, math.inf)
         elapsed = time.perf_counter() - t0
         try:
@@ -456,7 +499,7 @@ class FourierTranscription:
                             iterations=int(stats.get("iter_count", -1)),
                             solver_status=str(stats.get("return_status", "unknown")),
                             solve_time_s=elapsed, stationarity=stationarity,
-                            constraint_violation=(self.violation(g) if np.all(np.isfinite(g))
+                            constraint_violation=(self.violation(g, p) if np.all(np.isfinite(g))
                                                   else math.inf))
 
 

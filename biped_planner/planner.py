@@ -25,7 +25,9 @@ __all__ = ["plan_gait", "Planner", "GaitSpec", "GaitSpecError", "PlannerOptions"
 
 
 class Planner:
-    """Keeps built transcriptions (one per problem structure) and the last plan for warm starts.
+    """Plans for one robot (``model``) and keeps its last plan for warm starts. The built
+    transcriptions (one per problem structure and options, robot-independent) are shared by
+    every Planner of the process: a Planner for another robot builds nothing new.
 
     What a solve depends on: the request, and a warm start only from a *successful* plan of
     the same step geometry (its multipliers and objective scale only for the very same
@@ -38,15 +40,18 @@ class Planner:
     is built once (a lock per structure), and a plan never waits for another structure's build.
     """
 
+    # process-wide: (structure, options) -> transcription, and one build lock per key
+    _transcriptions: dict[tuple, FourierTranscription] = {}
+    _build_locks: dict[tuple, threading.Lock] = {}
+    _shared_lock = threading.Lock()
+
     def __init__(self, model: BipedModel | None = None, options: PlannerOptions | None = None,
                  progress=None):
         self.model = model or default_model()
         self.options = (options or PlannerOptions()).validated()
         self.progress = progress
-        self._transcriptions: dict[tuple, FourierTranscription] = {}
         self._built: set[tuple] = set()
-        self._build_locks: dict[tuple, threading.Lock] = {}
-        self._lock = threading.Lock()             # guards the dicts above, never held in a build
+        self._lock = threading.Lock()             # guards _built, never held in a build
         self.last_plan: Plan | None = None
 
     def validate(self, spec: GaitSpec) -> GaitSpec:
@@ -103,21 +108,23 @@ class Planner:
     def transcription(self, spec: GaitSpec) -> tuple[FourierTranscription, float]:
         """The NLP for the spec's structure (modes, impulse on/off, torso mode, solver), built on
         first use; returns it and the build time spent now (s, 0 when it was built before)."""
-        key = self.structure(spec.replace(method="fourier-sqp") if spec.method == "collocation"
-                             else spec)
-        with self._lock:
-            if key in self._transcriptions:
-                return self._transcriptions[key], 0.0
-            key_lock = self._build_locks.setdefault(key, threading.Lock())
+        structure = self.structure(spec.replace(method="fourier-sqp")
+                                   if spec.method == "collocation" else spec)
+        key = (structure, self.options)
+        shared = Planner._transcriptions
+        with Planner._shared_lock:
+            if key in shared:
+                return shared[key], 0.0
+            key_lock = Planner._build_locks.setdefault(key, threading.Lock())
         with key_lock:                            # one build per structure
-            with self._lock:
-                if key in self._transcriptions:   # built by another thread meanwhile
-                    return self._transcriptions[key], 0.0
+            with Planner._shared_lock:
+                if key in shared:                 # built by another thread meanwhile
+                    return shared[key], 0.0
             t0 = time.perf_counter()
-            tr = FourierTranscription(self.model, spec.modes, spec.use_impulse, spec.torso,
-                                      self.options, key[3], progress=self.progress)
-            with self._lock:
-                self._transcriptions[key] = tr
+            tr = FourierTranscription(spec.modes, spec.use_impulse, spec.torso, self.options,
+                                      structure[3], progress=self.progress)
+            with Planner._shared_lock:
+                shared[key] = tr
             return tr, time.perf_counter() - t0
 
     def plan(self, spec: GaitSpec, warm_start: Plan | None = None, use_last: bool = True) -> Plan:
@@ -138,7 +145,7 @@ class Planner:
         if warm_start is None and use_last:
             warm_start = self.last_plan
         starts = self._starts(tr, spec, warm_start)
-        p = tr.parameters(spec, swing, 1.0)
+        p = tr.parameters(spec, swing, 1.0, self.model)
         total_time, iterations, outcome, attempts = 0.0, 0, None, 0
         for x0, lam in starts:
             attempts += 1
@@ -210,7 +217,7 @@ class Planner:
             if out.constraint_violation > self.options.constraint_tol:
                 why = (f"constraint violation {out.constraint_violation:.3g} > "
                        f"{self.options.constraint_tol:g}")
-                worst = _worst_constraint(tr, ev["g"])
+                worst = _worst_constraint(tr, ev["g"], p)
                 why += f" (worst: {worst})"
             else:
                 why = (f"not stationary: KKT residual {out.stationarity:.3g} > "
@@ -246,11 +253,12 @@ def _evaluate(tr: FourierTranscription, x, p) -> dict | None:
         return None
 
 
-def _worst_constraint(tr, g) -> str:
+def _worst_constraint(tr, g, p) -> str:
     g = np.asarray(g, float).ravel()
+    lbg, ubg = tr.bounds(p)
     worst, name = 0.0, "none"
     for block, a, b in tr.constraint_blocks:
-        v = float(np.max(np.concatenate([[0.0], tr.lbg[a:b] - g[a:b], g[a:b] - tr.ubg[a:b]])))
+        v = float(np.max(np.concatenate([[0.0], lbg[a:b] - g[a:b], g[a:b] - ubg[a:b]])))
         if v > worst:
             worst, name = v, block
     return name

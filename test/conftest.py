@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 REPO = Path(__file__).resolve().parents[1]
 os.environ.setdefault("BIPED_CACHE_DIR", str(REPO / "build" / "casadi-cache"))
@@ -31,6 +32,12 @@ from biped_planner.planner import Planner  # noqa: E402
 #: What every ROS process of the suite needs besides its domain (platform notes).
 ROS_ENVIRONMENT = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
                    "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", "AMENT_PREFIX_PATH": sys.prefix}
+
+
+# Hypothesis draws the same examples on every run (CI must not find a new case by chance; a
+# case worth keeping goes into the test as an @example).
+settings.register_profile("suite", derandomize=True)
+settings.load_profile("suite")
 
 
 def pytest_configure(config):

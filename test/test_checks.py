@@ -5,7 +5,7 @@ import argparse
 import math
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from biped_planner import checks
@@ -19,6 +19,7 @@ ROBOT = load_params()
 
 @settings(max_examples=300, deadline=None)
 @given(value=ANYTHING, low=st.floats(-10, 10))
+@example(value=2 ** 53 + 1, low=0.0)        # an int a float cannot hold: taken as the nearest
 def test_number_accepts_exactly_finite_reals_within_the_bound(value, low):
     real = (isinstance(value, (int, float)) and not isinstance(value, bool)
             and math.isfinite(value))
@@ -29,7 +30,7 @@ def test_number_accepts_exactly_finite_reals_within_the_bound(value, low):
         assert message.startswith("speed_mps: ") and "\n" not in message
         assert not (real and value > low)
     else:
-        assert real and value > low and got == value and isinstance(got, float)
+        assert real and value > low and got == float(value) and isinstance(got, float)
 
 
 @settings(max_examples=200, deadline=None)

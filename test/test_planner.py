@@ -129,7 +129,7 @@ def test_cost_quadrature_matches_dense_resampling(plan):
 
 def test_gradient_and_jacobian_match_finite_differences(planner, plan, rng):
     tr, _ = planner.transcription(plan.spec)
-    p = tr.parameters(plan.spec, plan.swing, 1.0)
+    p = tr.parameters(plan.spec, plan.swing, 1.0, planner.model)
     x = tr.pack(plan.alpha, plan.beta) + rng.normal(0.0, 2e-3, tr.nx)
     f, grad, g, jac = (np.asarray(v, float) for v in tr.jac_fg_fn(x, p))
     h = 1e-6

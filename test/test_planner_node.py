@@ -103,7 +103,7 @@ def test_a_fifo_burst_beyond_the_queue_depth_is_dropped_not_lost(ros):
 
 
 @pytest.mark.parametrize("policy", ["latest", "fifo"])
-def test_a_new_structure_builds_while_other_requests_are_answered(ros, policy):
+def test_a_new_structure_builds_while_other_requests_are_answered(ros, policy, monkeypatch):
     """A request for a structure this planner has not built (three modes: the NLP graph and
     its compiled functions, seconds from the compile cache, minutes without) waits while a
     second worker builds it; a request for a built structure that arrives meanwhile is solved
@@ -112,8 +112,13 @@ def test_a_new_structure_builds_while_other_requests_are_answered(ros, policy):
     import rclpy
     from biped_msgs.msg import GaitPlan, GaitRequest
 
+    from biped_planner.planner import Planner
     from biped_planner.ros.qos import LATCHED
 
+    # built transcriptions are shared by the whole process (another test built three modes
+    # already): this test's process has built none, as a fresh planner node's would have
+    monkeypatch.setattr(Planner, "_transcriptions", {})
+    monkeypatch.setattr(Planner, "_build_locks", {})
     building_at_answer = {}                 # request id -> was a build running when answered
     nodes = []
 

@@ -30,23 +30,26 @@ import numpy as np
 from biped_controller.control.config import ControllerConfig
 from biped_controller.control.reference import PhaseReference, reference_expression
 from biped_planner.compiled import BufferedFunction
-from biped_planner.model.dynamics import B_ACT, BipedModel
+from biped_planner.model.dynamics import B_ACT, N_ROBOT, BipedModel, generic_functions
 from biped_planner.plan import Plan
 
 
 @functools.lru_cache(maxsize=4)
-def phase_law_function(model: BipedModel, n_coeffs: int) -> ca.Function:
+def phase_law_function(n_coeffs: int) -> ca.Function:
     """u, y, ydot, s, sdot, h from the state and the reference's coefficients (one CasADi call).
 
     Inputs: q (5), qd (5), C, C_s, C_ss (4 x n_coeffs), com range (2: c_x at s = 0, 1),
-    kp (4), kd (4), blend (10: offset d0 (4), its s-rate d1 (4), s0, s_b).
+    kp (4), kd (4), blend (10: offset d0 (4), its s-rate d1 (4), s0, s_b), robot (the nominal
+    model's robot_vector).
     """
     q, qd = ca.SX.sym("q", 5), ca.SX.sym("qd", 5)
+    robot = ca.SX.sym("robot", N_ROBOT)
+    fns = generic_functions()
     C = [ca.SX.sym(n, 4, n_coeffs) for n in ("c", "c_s", "c_ss")]
     crange, kp, kd = ca.SX.sym("com_range", 2), ca.SX.sym("kp", 4), ca.SX.sym("kd", 4)
     blend = ca.SX.sym("blend", 10)
     d0, d1, s0, sb = blend[0:4], blend[4:8], blend[8], blend[9]
-    s = (model.com(q)[0] - crange[0]) / (crange[1] - crange[0])
+    s = (fns["com"](q, robot)[0] - crange[0]) / (crange[1] - crange[0])
     ss = ca.SX.sym("s")
     h_s, _, _ = reference_expression(ss, *C)
     # cubic Hermite offset: value d0, slope d1 at s0; zero value and slope at s_b
@@ -60,20 +63,20 @@ def phase_law_function(model: BipedModel, n_coeffs: int) -> ca.Function:
     J = ca.jacobian(Y, q)
     ydot = ca.mtimes(J, qd)
     Jdot_qd = ca.mtimes(ca.jacobian(ydot, q), qd)
-    M = model.mass_matrix(q)
-    hb = model.bias(q, qd)
+    M = fns["mass_matrix"](q, robot)
+    hb = fns["bias"](q, qd, robot)
     A = ca.mtimes(J, ca.solve(M, ca.DM(B_ACT)))
     v = -kp * Y - kd * ydot
     u = ca.solve(A, v + ca.mtimes(J, ca.solve(M, hb)) - Jdot_qd)
     sdot = ca.mtimes(ca.jacobian(s, q), qd)
-    return ca.Function("phase_ct_law", [q, qd, *C, crange, kp, kd, blend],
+    return ca.Function("phase_ct_law", [q, qd, *C, crange, kp, kd, blend, robot],
                        [u, Y, ydot, s, sdot, y_s(s, *C, blend)],
-                       ["q", "qd", "c", "c_s", "c_ss", "com_range", "kp", "kd", "blend"],
+                       ["q", "qd", "c", "c_s", "c_ss", "com_range", "kp", "kd", "blend", "robot"],
                        ["u", "y", "ydot", "s", "sdot", "h"])
 
 
 @functools.lru_cache(maxsize=4)
-def invariant_impulse_function(model: BipedModel, n_coeffs: int) -> ca.Function:
+def invariant_impulse_function(n_coeffs: int) -> ca.Function:
     """Joint impulses that make the coming heel strike keep the outputs' rates at zero.
 
     If the strike happened at state (q, qd): q+ = R q, qd+ = A qd + B du (the model's impact
@@ -81,22 +84,24 @@ def invariant_impulse_function(model: BipedModel, n_coeffs: int) -> ca.Function:
     make the post-impact velocity tangent to the zero dynamics: the impact keeps the
     hybrid zero dynamics invariant for any speed along it, not only on the planned orbit (where
     they equal the plan's impulses). Inputs: q, qd (5), the reference coefficients (as the
-    law), com range. Output: du (4).
+    law), com range, robot (the nominal model's robot_vector). Output: du (4).
     """
     q, qd = ca.SX.sym("q", 5), ca.SX.sym("qd", 5)
+    robot = ca.SX.sym("robot", N_ROBOT)
+    fns = generic_functions()
     du = ca.SX.sym("du", 4)
     C = [ca.SX.sym(n, 4, n_coeffs) for n in ("c", "c_s", "c_ss")]
     crange = ca.SX.sym("com_range", 2)
-    q_plus, qd_plus = model.impact_map(q, qd, du)[0:2]
+    q_plus, qd_plus = fns["impact_map"](q, qd, du, robot)[0:2]
     A = ca.jacobian(qd_plus, du)                                   # qd+ is affine in du
     b = ca.substitute(qd_plus, du, ca.SX.zeros(4))
     qq = ca.SX.sym("qq", 5)
-    s = (model.com(qq)[0] - crange[0]) / (crange[1] - crange[0])
+    s = (fns["com"](qq, robot)[0] - crange[0]) / (crange[1] - crange[0])
     h, _, _ = reference_expression(s, *C)
     Jy = ca.substitute(ca.jacobian(qq[1:5] - h, qq), qq, q_plus)
     du_star = -ca.solve(ca.mtimes(Jy, A), ca.mtimes(Jy, b))
-    return ca.Function("invariant_impulse", [q, qd, *C, crange], [du_star],
-                       ["q", "qd", "c", "c_s", "c_ss", "com_range"], ["du"])
+    return ca.Function("invariant_impulse", [q, qd, *C, crange, robot], [du_star],
+                       ["q", "qd", "c", "c_s", "c_ss", "com_range", "robot"], ["du"])
 
 
 PACK_OUT = {"u": slice(0, 4), "y": slice(4, 8), "ydot": slice(8, 12), "s": 12, "sdot": 13,
@@ -104,31 +109,34 @@ PACK_OUT = {"u": slice(0, 4), "y": slice(4, 8), "ydot": slice(8, 12), "s": 12, "
 
 
 @functools.lru_cache(maxsize=4)
-def control_step_function(model: BipedModel, n_coeffs: int) -> ca.Function:
+def control_step_function(n_coeffs: int) -> ca.Function:
     """The law and the switch impulses as one single-input, single-output function (packed
-    vectors, so that a compiled version runs on fixed buffers in a few microseconds).
+    vectors, so that a compiled version runs on fixed buffers in a few microseconds), for
+    every robot.
 
     Input x = [q (5), qd (5), C, C_s, C_ss (4 n_coeffs each, column-major), com range (2),
-    kp (4), kd (4), blend (10)]; output as PACK_OUT.
+    kp (4), kd (4), blend (10), robot (N_ROBOT)]; output as PACK_OUT.
     """
     n = 4 * n_coeffs
-    x = ca.SX.sym("x", 10 + 3 * n + 20)
+    x = ca.SX.sym("x", 10 + 3 * n + 20 + N_ROBOT)
     q, qd = x[0:5], x[5:10]
     C = [ca.reshape(x[10 + i * n: 10 + (i + 1) * n], 4, n_coeffs) for i in range(3)]
     o = 10 + 3 * n
     crange, kp, kd, blend = x[o:o + 2], x[o + 2:o + 6], x[o + 6:o + 10], x[o + 10:o + 20]
-    u, y, ydot, s, sdot, h = phase_law_function(model, n_coeffs)(q, qd, *C, crange, kp, kd, blend)
-    du = invariant_impulse_function(model, n_coeffs)(q, qd, *C, crange)
+    robot = x[o + 20:]
+    u, y, ydot, s, sdot, h = phase_law_function(n_coeffs)(q, qd, *C, crange, kp, kd, blend,
+                                                         robot)
+    du = invariant_impulse_function(n_coeffs)(q, qd, *C, crange, robot)
     return ca.Function("control_step", [x], [ca.vertcat(u, y, ydot, s, sdot, h, du)])
 
 
 @functools.lru_cache(maxsize=4)
-def compiled_control_step(model: BipedModel, n_coeffs: int) -> ca.Function:
-    """The compiled control step (cached on disk), or the CasADi virtual machine without a
-    compiler."""
+def compiled_control_step(n_coeffs: int) -> ca.Function:
+    """The compiled control step (cached on disk; one for every robot), or the CasADi
+    virtual machine without a compiler."""
     from biped_planner.compiled import compile_functions
 
-    fn = control_step_function(model, n_coeffs)
+    fn = control_step_function(n_coeffs)
     try:
         compiled = compile_functions({fn.name(): fn})
     except Exception:  # noqa: BLE001 - a broken compiler leaves the virtual machine
@@ -165,13 +173,14 @@ class WalkingController:
         self.step_start_time = 0.0
         self.step_index = 0
         n = self.config.reference_degree + 1
-        self._step = BufferedFunction(compiled_control_step(self.model, n) if self.config.compile
-                                      else control_step_function(self.model, n))
+        self._step = BufferedFunction(compiled_control_step(n) if self.config.compile
+                                      else control_step_function(n))
         self._n4 = 4 * n
         o = 10 + 3 * self._n4
         self._x_com, self._x_gain, self._x_blend = (slice(o, o + 2), slice(o + 2, o + 10),
                                                     slice(o + 10, o + 20))
         self._step.x[self._x_gain] = np.concatenate([self.config.kp, self.config.kd])
+        self._step.x[o + 20:] = self.model.robot       # the controller's (nominal) model
         self._load_reference()
 
     # ------------------------------------------------------------------ plan handling

@@ -25,6 +25,7 @@ foot, which sits at ``(stance_foot_x, 0)`` in the world.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Optional
@@ -34,7 +35,13 @@ import numpy as np
 
 from biped_planner import checks
 from biped_planner.compiled import BufferedFunction
-from biped_planner.model.dynamics import POINT_NAMES, RELABEL, BipedModel
+from biped_planner.model.dynamics import (
+    N_ROBOT,
+    POINT_NAMES,
+    RELABEL,
+    BipedModel,
+    generic_functions,
+)
 from biped_planner.model.joints import (
     PHYSICAL_JOINTS,
     chain_effort_to_physical,
@@ -163,19 +170,21 @@ class PlantEvent:
 
 
 # ------------------------------------------------------------------------- fused functions
-def _fused_block(model: BipedModel, n: int) -> ca.Function:
-    """n RK4 substeps of the model with diagnostics at each substep end.
+def _fused_block(n: int) -> ca.Function:
+    """n RK4 substeps of the model with diagnostics at each substep end, for any robot.
 
-    Input x = [q(5), qd(5), u(4), dt(n), mu, hip_min, head_min, knee_min, qd_max]; output
+    Input x = [q(5), qd(5), u(4), dt(n), mu, hip_min, head_min, knee_min, qd_max, robot
+    (N_ROBOT: the true model's robot_vector, mismatch included)]; output
     Y (22 x n): rows q, qd, swing foot x, z, vz, ground force Fx, Fz, hip z, stance knee z,
     swing knee z, head z, flag (> 0 when a crossing or a fall condition holds at this substep),
     the cumulative flag (> 0 when any substep so far is flagged) and sum(q) + sum(qd) (not
     finite when the state is not).
     """
-    x = ca.SX.sym("x", 14 + n + _NPAR)
+    x = ca.SX.sym("x", 14 + n + _NPAR + N_ROBOT)
     q, qd, u = x[_IN_Q], x[_IN_QD], x[_IN_U]
     dts = x[_IN_DT:_IN_DT + n]
     mu, hip_min, head_min, knee_min, qd_max = (x[_IN_DT + n + i] for i in range(_NPAR))
+    model = _Bound(x[-N_ROBOT:])
     z_prev = model.points(q)[1, 5]
     cols = []
     cum = 0
@@ -198,9 +207,10 @@ def _fused_block(model: BipedModel, n: int) -> ca.Function:
     return ca.Function(f"plant_block{n}", [x], [ca.horzcat(*cols)], {"cse": True})
 
 
-def _probe(model: BipedModel) -> ca.Function:
-    """One RK4 step of length s: x = [q, qd, u, s] -> [q(5), qd(5), swing x, z, vz]."""
-    x = ca.SX.sym("x", 15)
+def _probe() -> ca.Function:
+    """One RK4 step of length s: x = [q, qd, u, s, robot] -> [q(5), qd(5), swing x, z, vz]."""
+    x = ca.SX.sym("x", 15 + N_ROBOT)
+    model = _Bound(x[-N_ROBOT:])
     q, qd = model.rk4_step(x[_IN_Q], x[_IN_QD], x[_IN_U], x[_IN_DT])
     pts = model.points(q)
     vz = model.swing_foot_velocity(q, qd)[1]
@@ -208,10 +218,11 @@ def _probe(model: BipedModel) -> ca.Function:
                        {"cse": True})
 
 
-def _sensors(model: BipedModel) -> ca.Function:
-    """x = [q, qd, u] -> [qdd(5), ground force(2), torso CoM acceleration(2), points(12, x/z
-    per point), swing foot velocity(2)]."""
-    x = ca.SX.sym("x", 14)
+def _sensors() -> ca.Function:
+    """x = [q, qd, u, robot] -> [qdd(5), ground force(2), torso CoM acceleration(2),
+    points(12, x/z per point), swing foot velocity(2)]."""
+    x = ca.SX.sym("x", 14 + N_ROBOT)
+    model = _Bound(x[-N_ROBOT:])
     q, qd, u = x[_IN_Q], x[_IN_QD], x[_IN_U]
     qdd = model.forward_dynamics(q, qd, u)
     force = model.ground_reaction(q, qd, qdd)
@@ -222,6 +233,38 @@ def _sensors(model: BipedModel) -> ca.Function:
     return ca.Function("plant_sensors", [x], [ca.vertcat(qdd, force, acc, ca.vec(pts),
                                                           model.swing_foot_velocity(q, qd))],
                        {"cse": True})
+
+
+class _Bound:
+    """The generic model functions with a symbolic robot vector bound (for the fused
+    functions above): ``_Bound(robot).points(q)`` is ``generic_functions()["points"](q,
+    robot)``."""
+
+    def __init__(self, robot):
+        self._robot = robot
+
+    def __getattr__(self, name):
+        fn = generic_functions()[name]
+        return lambda *args: fn(*args, self._robot)
+
+
+@functools.lru_cache(maxsize=8)
+def _plant_functions(n: int) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """The fused block of n substeps, the probe and the sensors (one set for every robot)."""
+    return _fused_block(n), _probe(), _sensors()
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled_plant_functions(n: int) -> tuple[ca.Function, ...] | None:
+    """:func:`_plant_functions` as compiled C (once per process and n; None without a
+    working compiler: the virtual machine is used)."""
+    sx = _plant_functions(n)
+    try:
+        from biped_planner.compiled import compile_functions
+        fns = compile_functions({f.name(): f for f in sx})
+    except Exception:                               # no working compiler: keep the VM
+        return None
+    return None if fns is None else tuple(fns[f.name()] for f in sx)
 
 
 def _col(y) -> np.ndarray:
@@ -240,9 +283,7 @@ class Plant:
         self.effort_limit_nm = float(self.model.effort_limit)
         n = int(cfg.block_substeps)
         self._n = n
-        self._block_sx = _fused_block(self.model, n)
-        self._probe_sx = _probe(self.model)
-        self._sensors_sx = _sensors(self.model)
+        self._block_sx, self._probe_sx, self._sensors_sx = _plant_functions(n)
         self._par = np.array([cfg.mu, cfg.hip_min_height_m, cfg.head_min_height_m,
                               cfg.knee_min_height_m, cfg.max_joint_rate_radps])
         self._use(self._block_sx, self._probe_sx, self._sensors_sx)
@@ -261,20 +302,17 @@ class Plant:
         if self._compiled is not None:
             return
         self._compiled = False
-        try:
-            from biped_planner.compiled import compile_functions
-            fns = compile_functions({f.name(): f for f in (self._block_sx, self._probe_sx,
-                                                           self._sensors_sx)})
-        except Exception:                               # no working compiler: keep the VM
-            fns = None
+        fns = _compiled_plant_functions(self._n)
         if fns:
-            self._use(*(fns[f.name()] for f in (self._block_sx, self._probe_sx, self._sensors_sx)))
+            self._use(*fns)
             self._compiled = True
 
     def _use(self, block: ca.Function, probe: ca.Function, sensors: ca.Function):
         self._block, self._probe, self._sensors = (BufferedFunction(block), BufferedFunction(probe),
                                                    BufferedFunction(sensors))
-        self._block.x[_IN_DT + self._n:] = self._par
+        self._block.x[_IN_DT + self._n:_IN_DT + self._n + _NPAR] = self._par
+        for fn in (self._block, self._probe, self._sensors):
+            fn.x[-N_ROBOT:] = self.model.robot          # the true robot, mismatch included
 
     def reset(self, q, qd, stance_leg: str = "left", t_s: float = 0.0):
         """Start from chain state (q, qd) with ``stance_leg`` on the ground at world x = 0."""

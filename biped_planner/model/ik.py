@@ -42,10 +42,10 @@ def leg_angles(hip, foot_swing, lengths):
     """Absolute leg pitches (phi1, phi2, phi4, phi5) for a hip and swing-foot position.
 
     ``hip`` and ``foot_swing`` are (x, z) relative to the stance foot; ``lengths`` are the
-    five chain link lengths. Returns (phi (4,), reach (2,)) where reach = span / leg length
-    for the stance and swing legs.
+    five chain link lengths (numbers or symbols). Returns (phi (4,), reach (2,)) where
+    reach = span / leg length for the stance and swing legs.
     """
-    L1, L2, _, L4, L5 = (float(x) for x in lengths)
+    L1, L2, L4, L5 = (lengths[i] for i in (0, 1, 3, 4))
     # stance: span foot -> hip, pitch psi; knee at foot + L1 e(psi + delta_foot)
     psi, d_foot, d_hip, d = _two_link(hip[0], hip[1], L1, L2)
     phi1 = psi + d_foot
@@ -60,14 +60,16 @@ def leg_angles(hip, foot_swing, lengths):
     return ca.vertcat(phi1, phi2, phi4, phi5), reach
 
 
-def leg_ik_function(lengths) -> ca.Function:
-    """``ik(hip, hip_d, hip_dd, foot, foot_d, foot_dd) -> (phi, phi_d, phi_dd, reach)``.
+def leg_ik_function() -> ca.Function:
+    """``ik(hip, hip_d, hip_dd, foot, foot_d, foot_dd, lengths) -> (phi, phi_d, phi_dd,
+    reach)``, for any robot (``lengths``: the five chain link lengths, m).
 
     All inputs (x, z); phi = (phi1, phi2, phi4, phi5) absolute pitches of the leg links and
     their first and second time derivatives (chain rule, exact).
     """
     hip, hip_d, hip_dd = ca.SX.sym("hip", 2), ca.SX.sym("hip_d", 2), ca.SX.sym("hip_dd", 2)
     foot, foot_d, foot_dd = ca.SX.sym("foot", 2), ca.SX.sym("foot_d", 2), ca.SX.sym("foot_dd", 2)
+    lengths = ca.SX.sym("lengths", 5)
     phi, reach = leg_angles(hip, foot, lengths)
     x = ca.vertcat(hip, foot)
     xd = ca.vertcat(hip_d, foot_d)
@@ -75,7 +77,7 @@ def leg_ik_function(lengths) -> ca.Function:
     jac = ca.jacobian(phi, x)
     phi_d = ca.mtimes(jac, xd)
     phi_dd = ca.mtimes(jac, xdd) + ca.mtimes(ca.jacobian(phi_d, x), xd)
-    return ca.Function("leg_ik", [hip, hip_d, hip_dd, foot, foot_d, foot_dd],
+    return ca.Function("leg_ik", [hip, hip_d, hip_dd, foot, foot_d, foot_dd, lengths],
                        [phi, phi_d, phi_dd, reach],
-                       ["hip", "hip_d", "hip_dd", "foot", "foot_d", "foot_dd"],
+                       ["hip", "hip_d", "hip_dd", "foot", "foot_d", "foot_dd", "lengths"],
                        ["phi", "phi_d", "phi_dd", "reach"])
