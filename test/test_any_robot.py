@@ -1,6 +1,5 @@
 """One compiled solver, one compiled plant, one compiled controller step for every robot
 (issue 10, item 1): the robot's numbers are inputs of the compiled functions, not constants."""
-import dataclasses
 import json
 
 import numpy as np
@@ -12,24 +11,11 @@ from biped_controller.sim.plant import Plant, PlantConfig
 from biped_planner.compiled import cache_dir
 from biped_planner.gait import GaitSpec
 from biped_planner.model.dynamics import BipedModel
-from biped_planner.model.params import Link, load_params
+from biped_planner.model.params import drawn_params
 from biped_planner.model.urdf import chain_urdf
 from biped_planner.planner import Planner
 
 SEED = 20261218
-
-
-def drawn_robot(seed: int, spread: float = 0.3):
-    """Table 1 with every link's length, mass and inertia drawn within +-spread."""
-    rng = np.random.default_rng(seed)
-    base = load_params()
-
-    def draw(link):
-        f = rng.uniform(1 - spread, 1 + spread, 3)
-        return Link(link.length_m * f[0], link.mass_kg * f[1], link.inertia_kgm2 * f[2])
-
-    return dataclasses.replace(base, shank=draw(base.shank), thigh=draw(base.thigh),
-                               torso=draw(base.torso))
 
 
 def _cache_files():
@@ -40,7 +26,7 @@ def _cache_files():
 def test_a_robot_never_seen_before_compiles_nothing(plan):
     run_loop(plan, 1)                        # Table 1's solver, plant and controller step compiled
     before = _cache_files()
-    params = drawn_robot(SEED)
+    params = drawn_params(SEED)
     print(f"robot drawn with seed {SEED}: {params}")
     model = BipedModel(params)
     new = Planner(model=model).plan(GaitSpec())
@@ -54,7 +40,7 @@ def test_a_robot_never_seen_before_compiles_nothing(plan):
 def test_the_plan_of_another_robot_is_that_robots_dynamics(planner):
     """The exported efforts of a drawn robot's plan are Pinocchio's RNEA on that robot's URDF
     (they would be Table 1's if any of its numbers stayed a constant of the solver)."""
-    params = drawn_robot(SEED)
+    params = drawn_params(SEED)
     plan = Planner(model=BipedModel(params)).plan(GaitSpec())
     assert plan.success, plan.message
     traj = json.loads(plan.to_json())["trajectory"]

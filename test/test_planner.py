@@ -337,3 +337,7 @@ def test_bench_planner_prints_the_three_methods_side_by_side():
         assert r[f"cost_gap_{key}"] == pytest.approx(gap)
         assert f"{100 * gap:+.2f} %" in text
         assert f"{r[f'ratio_{key}_over_sqp_cold']:.1f}x the fourier-sqp cold time" in text
+    new = r["new_robot"]                          # a robot never seen before: nothing compiled
+    assert new["success"] and new["cache_files_added"] == 0
+    assert "a robot never seen before" in text
+    assert "compiled functions added to the cache: 0" in text

@@ -107,6 +107,24 @@ class RobotParams:
         }
 
 
+def drawn_params(seed: int, spread: float = 0.3, base: RobotParams | None = None) -> RobotParams:
+    """A robot never seen before: ``base`` (default Table 1) with every link kind's length,
+    mass and inertia multiplied by a factor drawn uniformly in [1 - spread, 1 + spread]
+    (numpy's default generator seeded with ``seed``)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    base = base if base is not None else load_params()
+
+    def draw(link: Link) -> Link:
+        f = rng.uniform(1 - spread, 1 + spread, 3)
+        return Link(float(link.length_m * f[0]), float(link.mass_kg * f[1]),
+                    float(link.inertia_kgm2 * f[2]))
+
+    return dataclasses.replace(base, shank=draw(base.shank), thigh=draw(base.thigh),
+                               torso=draw(base.torso))
+
+
 def _number(tree: Mapping[str, Any], key: str, path: str) -> float:
     """The number > 0 at ``tree[key]`` (``path`` names it in errors)."""
     if not isinstance(tree, Mapping):

@@ -70,7 +70,37 @@ def bench_planner(repeats: int = 5, spec: GaitSpec | None = None, out=print) -> 
             f"{100 * gap:+.2f} % above its J = {col['cost']:.6f}")
         results[f"ratio_{key}_over_sqp_cold"] = ratio_cold
         results[f"cost_gap_{key}"] = gap
+    results["new_robot"] = _new_robot(spec, out)
     return results
+
+
+#: The seed of the robot never seen before that the benchmark plans for.
+NEW_ROBOT_SEED = 20261218
+
+
+def _new_robot(spec: GaitSpec, out) -> dict:
+    """The first plan of a robot never seen before (Table 1 with every link drawn within
+    +-30 %), in this process after Table 1's: the compiled solver serves it (no new file in
+    the compile cache)."""
+    from biped_planner.compiled import cache_dir
+    from biped_planner.model.dynamics import BipedModel
+    from biped_planner.model.params import drawn_params
+
+    def files():
+        return set(cache_dir().glob("*.so")) if cache_dir().exists() else set()
+
+    before = files()
+    t0 = time.perf_counter()
+    plan = Planner(model=BipedModel(drawn_params(NEW_ROBOT_SEED))).plan(spec)
+    wall = time.perf_counter() - t0
+    added = len(files() - before)
+    out(f"a robot never seen before (Table 1, every link drawn within +-30 %, seed "
+        f"{NEW_ROBOT_SEED}): first plan {1e3 * wall:.0f} ms (model and build "
+        f"{1e3 * (wall - plan.solve_time_s):.0f} ms, solve {1e3 * plan.solve_time_s:.0f} ms, "
+        f"{plan.iterations} iterations, J = {plan.cost:.4f}, converged {plan.success}); "
+        f"compiled functions added to the cache: {added}")
+    return {"first_plan_s": wall, "solve_s": plan.solve_time_s, "success": plan.success,
+            "cache_files_added": added, "cost": plan.cost}
 
 
 def _summary(cold, warm, build, wall):
