@@ -21,8 +21,8 @@ midpoints), "separated" Hermite-Simpson form:
 
 * periodicity through the heel strike: (q_0, qd_0) = ``model.impact_map(q_N, qd_N, du)`` (legs
   relabelled, velocities after the impact). Its ground impulse keeps the Fourier NLP's switch
-  constraints (normal >= min_ground_impulse_ns, inside the friction cone); the old stance foot
-  must leave the ground, v_z >= 0 after the impact (the Fourier plan has exactly 0);
+  constraints (normal >= min_ground_impulse m sqrt(g l), inside the friction cone); the old
+  stance foot must leave the ground, v_z >= 0 after the impact (the Fourier plan has exactly 0);
   ``use_impulse=False`` (the Fourier waist without its odd sine terms, whose velocity is
   continuous through the switch) adds: the hip velocity is continuous through the impact;
 * swing foot: at t_f at (+S, 0) with v_z <= -touchdown_speed (Fourier: equal); z >= 0 at every
@@ -272,12 +272,13 @@ class CollocationTranscription:
             ("swing_foot_height", foot[1, interior].T, 0.0, inf),
             ("reach_stance", ca.sum1(hip ** 2).T, span_lo, span_hi),
             ("reach_swing", ca.sum1((hip - foot) ** 2).T, span_lo, span_hi),
-            ("hip_height", hip[1, :].T, opt.hip_height_min_m, opt.hip_height_max_m),
+            ("hip_height", hip[1, :].T, opt.hip_height_min * leg, opt.hip_height_max * leg),
             ("normal_force", force[1, :].T - opt.normal_force_margin * mg, 0.0, inf),
             ("friction_fwd", force[0, :].T - mu * force[1, :].T, -inf, 0.0),
             ("friction_back", -force[0, :].T - mu * force[1, :].T, -inf, 0.0),
             ("torso_pitch", phi3.T, -opt.torso_pitch_max_rad, opt.torso_pitch_max_rad),
-            ("impulse_normal", lam[1] - opt.min_ground_impulse_ns, 0.0, inf),
+            ("impulse_normal", lam[1] - opt.min_ground_impulse * model.params.impulse_scale_ns,
+             0.0, inf),
             ("impulse_friction_fwd", lam[0] - mu * lam[1], -inf, 0.0),
             ("impulse_friction_back", -lam[0] - mu * lam[1], -inf, 0.0),
         ]

@@ -48,6 +48,7 @@ from .model.dynamics import (
     generic_functions,
 )
 from .model.ik import leg_ik_function
+from .model.params import impulse_scale
 from .trajectory import Chebyshev, SwingPath, WaistBasis, swing_foot_state
 
 # NLP parameter vector layout: the request's numbers, the objective scale, then the robot
@@ -239,6 +240,7 @@ class FourierTranscription:
         w_q = ca.DM(np.sqrt(cc_unit)) * ca.sqrt(tf)                # sqrt of quadrature weights
         w_j = ca.sqrt(p[P_R_OVER_KT2])
         mg = ca.sum1(robot[R_MASS]) * robot[R_GRAVITY]
+        impulse_ns = impulse_scale(ca.sum1(robot[R_MASS]), robot[R_GRAVITY], leg)
         mu, eff, vel = opt.mu, p[P_EFFORT], p[P_VELOCITY]
         inf = np.inf
 
@@ -259,14 +261,14 @@ class FourierTranscription:
                  (opt.reach_max * leg) ** 2),
                 ("reach_swing", span2[1, :].T, (opt.reach_min * leg) ** 2,
                  (opt.reach_max * leg) ** 2),
-                ("hip_height", hip_z, opt.hip_height_min_m, opt.hip_height_max_m),
+                ("hip_height", hip_z, opt.hip_height_min * leg, opt.hip_height_max * leg),
                 ("torque", ca.vec(tau[1:5, :]), -eff, eff),
                 ("joint_speed", ca.vec(qd), -vel, vel),
                 ("normal_force", force[1, :].T - opt.normal_force_margin * mg, 0.0, inf),
                 ("friction_fwd", force[0, :].T - mu * force[1, :].T, -inf, 0.0),
                 ("friction_back", -force[0, :].T - mu * force[1, :].T, -inf, 0.0),
                 ("torso_pitch", th_sol[0, :].T, -opt.torso_pitch_max_rad, opt.torso_pitch_max_rad),
-                ("impulse_normal", lam[1] - opt.min_ground_impulse_ns, 0.0, inf),
+                ("impulse_normal", lam[1] - opt.min_ground_impulse * impulse_ns, 0.0, inf),
                 ("impulse_friction_fwd", lam[0] - mu * lam[1], -inf, 0.0),
                 ("impulse_friction_back", -lam[0] - mu * lam[1], -inf, 0.0),
             ]
@@ -417,7 +419,9 @@ class FourierTranscription:
         lbg, ubg = self.bounds_fn(p)
         return np.asarray(lbg, float).ravel(), np.asarray(ubg, float).ravel()
 
-    def initial_guess(self, spec: GaitSpec, hip_height_m: float = 0.36) -> np.ndarray:
+    def initial_guess(self, spec: GaitSpec, hip_height_m: float) -> np.ndarray:
+        """The default start: the hip midway between the feet at the switch, at a constant
+        ``hip_height_m`` (the planner takes ``start_hip_height`` leg lengths)."""
         alpha = np.zeros(self.basis_size)
         beta = np.zeros(self.basis_size)
         alpha[0] = -0.5 * spec.stride_m      # hip midway between the feet at the switch

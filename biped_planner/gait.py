@@ -41,17 +41,24 @@ class PlannerOptions:
     Contact: ``mu`` is the planner's friction coefficient (below the plant's 0.8, a margin);
     ``normal_force_margin`` is the minimum stance normal force as a fraction of body weight,
     kept at every node up to the end of the step.
+
+    Every bound is relative to the robot, so that one set of options serves any robot: hip
+    heights and reaches in leg lengths l (shank + thigh), forces in body weights m g, the
+    ground impulse in m sqrt(g l) (:func:`~.model.params.impulse_scale`). For Table 1
+    (l = 0.4 m, m = 12 kg) the hip stays in [0.24, 0.396] m and Lambda_z >= 0.0238 N s.
     """
 
     nodes: int = 48                       # Chebyshev-Lobatto intervals (K); K+1 nodes
     newton_steps: int = 4                 # torso BVP Newton steps after the linear solution
     mu: float = 0.6
     normal_force_margin: float = 0.2
-    min_ground_impulse_ns: float = 0.02   # Lambda_z at the switch must exceed this (N s)
+    min_ground_impulse: float = 1e-3      # Lambda_z at the switch, at least this m sqrt(g l)
     reach_max: float = 0.99               # leg span / leg length, upper bound (knee bent)
     reach_min: float = 0.5
-    hip_height_min_m: float = 0.24
-    hip_height_max_m: float = 0.396
+    hip_height_min: float = 0.6           # hip height over the stance foot, in leg lengths
+    hip_height_max: float = 0.99
+    start_hip_height: float = 0.9         # the initial guess's mean hip height, in leg lengths
+    multi_start_hip_step: float = 0.05    # each further start: this much lower (leg lengths)
     torso_pitch_max_rad: float = 0.6
     max_iter: int = 100
     tol: float = 1e-4                     # KKT tolerance (stationarity; objective scaled to 1
@@ -73,11 +80,13 @@ class PlannerOptions:
         checks.integer("newton_steps", self.newton_steps, ge=0)
         checks.number("mu", self.mu, gt=0)
         checks.number("normal_force_margin", self.normal_force_margin, ge=0)
-        checks.number("min_ground_impulse_ns", self.min_ground_impulse_ns, ge=0)
+        checks.number("min_ground_impulse", self.min_ground_impulse, ge=0)
         checks.number("reach_max", self.reach_max, gt=0, le=1)
         checks.number("reach_min", self.reach_min, gt=0, lt=self.reach_max)
-        checks.number("hip_height_min_m", self.hip_height_min_m, gt=0)
-        checks.number("hip_height_max_m", self.hip_height_max_m, gt=self.hip_height_min_m)
+        checks.number("hip_height_min", self.hip_height_min, gt=0)
+        checks.number("hip_height_max", self.hip_height_max, gt=self.hip_height_min, le=1)
+        checks.number("start_hip_height", self.start_hip_height, gt=0, le=1)
+        checks.number("multi_start_hip_step", self.multi_start_hip_step, ge=0, lt=1)
         checks.number("torso_pitch_max_rad", self.torso_pitch_max_rad, gt=0)
         checks.integer("max_iter", self.max_iter, ge=0)
         checks.number("tol", self.tol, gt=0)

@@ -193,10 +193,12 @@ class Planner:
             same = warm.spec.replace(request_id="") == spec.replace(request_id="")
             lam = warm.multipliers if same else None
             starts.append((tr.pack(warm.alpha, warm.beta), lam))
-        starts.append((tr.initial_guess(spec), None))
+        leg_m, opt = self.model.params.leg_length_m, self.options
+        starts.append((tr.initial_guess(spec, opt.start_hip_height * leg_m), None))
         rng = np.random.default_rng(0)
-        for i in range(self.options.multi_start):
-            x = tr.initial_guess(spec, hip_height_m=0.36 - 0.02 * (i + 1))
+        for i in range(opt.multi_start):
+            height = opt.start_hip_height - opt.multi_start_hip_step * (i + 1)
+            x = tr.initial_guess(spec, height * leg_m)
             starts.append((x + rng.normal(0.0, 0.005, x.size), None))
         return starts
 

@@ -61,7 +61,7 @@ def test_a_bad_gait_field_is_named(field, value):
 def test_planner_options_name_their_field():
     assert PlannerOptions().validated() == PlannerOptions()
     for field, value in (("nodes", 4), ("mu", -0.1), ("reach_min", 0.995), ("hessian", "bfgs"),
-                         ("hip_height_max_m", 0.1)):
+                         ("hip_height_max", 0.1)):
         with pytest.raises(checks.FieldError, match=f"^{field}: "):
             PlannerOptions(**{field: value}).validated()
 

@@ -151,7 +151,8 @@ def test_constraints_and_impact_periodicity(colloc):
     np.testing.assert_allclose(res.ground_impulse, colloc.ground_impulse, atol=1e-9)
     lam_x, lam_z = colloc.ground_impulse
     opt = PlannerOptions()
-    assert lam_z >= opt.min_ground_impulse_ns - 1e-9 and abs(lam_x) <= opt.mu * lam_z + 1e-9
+    assert lam_z >= opt.min_ground_impulse * m.params.impulse_scale_ns - 1e-9
+    assert abs(lam_x) <= opt.mu * lam_z + 1e-9
     assert res.trailing_foot_velocity[1] >= -1e-9                 # the old stance foot lifts
     # swing foot from (-S, 0) to (+S, 0), landing at least at the touchdown speed,
     # never below ground

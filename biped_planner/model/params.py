@@ -78,6 +78,12 @@ class RobotParams:
         return self.shank.length_m + self.thigh.length_m
 
     @property
+    def impulse_scale_ns(self) -> float:
+        """m sqrt(g l) (N s): the robot's natural impulse (total mass with the mismatch
+        factors, l the leg length); :func:`impulse_scale` of its numbers."""
+        return impulse_scale(self.total_mass_kg, self.gravity_mps2, self.leg_length_m)
+
+    @property
     def max_swing_foot_speed_mps(self) -> float:
         """The fastest the swing foot can move relative to the stance foot with every joint
         within the speed limit (m/s): absolute link rates add up joint rates along the chain
@@ -105,6 +111,12 @@ class RobotParams:
             "limits": {"effort_nm": self.effort_limit_nm,
                        "velocity_radps": self.velocity_limit_radps},
         }
+
+
+def impulse_scale(total_mass_kg, gravity_mps2, leg_length_m):
+    """m sqrt(g l) (N s), for numbers or CasADi symbols (the planner's NLP uses it with the
+    robot's parameters)."""
+    return total_mass_kg * (gravity_mps2 * leg_length_m) ** 0.5
 
 
 def drawn_params(seed: int, spread: float = 0.3, base: RobotParams | None = None) -> RobotParams:
