@@ -1,5 +1,6 @@
 """One compiled solver, one compiled plant, one compiled controller step for every robot
 (issue 10, item 1): the robot's numbers are inputs of the compiled functions, not constants."""
+import dataclasses
 import json
 
 import numpy as np
@@ -11,7 +12,7 @@ from biped_controller.sim.plant import Plant, PlantConfig
 from biped_planner.compiled import cache_dir
 from biped_planner.gait import GaitSpec
 from biped_planner.model.dynamics import BipedModel
-from biped_planner.model.params import drawn_params
+from biped_planner.model.params import Link, drawn_params, load_params
 from biped_planner.model.urdf import chain_urdf
 from biped_planner.planner import Planner
 
@@ -52,3 +53,20 @@ def test_the_plan_of_another_robot_is_that_robots_dynamics(planner):
         np.testing.assert_allclose(pin.rnea(model, data, q[i], qd[i], qdd[i]), tau[i], atol=1e-9)
     table1 = planner.plan(GaitSpec())
     assert abs(plan.cost - table1.cost) > 1e-3 * table1.cost    # another robot, another optimum
+
+
+def test_a_rabbit_sized_robot_plans_with_bounds_relative_to_its_legs():
+    """Issue 10's report: legs 0.4 + 0.4 m, torso 0.625 m, 3.2/6.8/12 kg, 150 N m, stride 0.4 m
+    in 0.7 s failed with a constraint violation of 2.3e12 (hip heights bounded at Table 1's
+    0.24-0.396 m, the start at its 0.36 m). With bounds in leg lengths it converges (measured:
+    11 iterations, J = 1610.78)."""
+    base = load_params()
+    params = dataclasses.replace(
+        base, shank=Link(0.4, 3.2, 0.93), thigh=Link(0.4, 6.8, 1.08),
+        torso=Link(0.625, 12.0, 2.22), effort_limit_nm=150.0)
+    plan = Planner(model=BipedModel(params)).plan(GaitSpec(stride_m=0.4, period_s=0.7))
+    assert plan.success, plan.message
+    hip_z = plan.evaluate(plan.sample_times(1000.0))["hip"][:, 1]
+    leg = params.leg_length_m
+    assert 0.6 * leg - 1e-6 <= hip_z.min() and hip_z.max() <= 0.99 * leg + 1e-6
+    assert plan.max_abs_ankle_torque < 1e-9       # at the nodes; measured 5e-14 N m

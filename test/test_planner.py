@@ -255,6 +255,9 @@ def test_cli_plan_the_solver_fails_on_exits_1_without_a_traceback():
     assert "Traceback" not in r.stderr, r.stderr
     assert r.stdout.startswith("FAILED: no converged plan"), r.stdout
     assert "ERROR" not in r.stdout and "qpOASES" not in r.stdout, r.stdout
+    # at the file descriptors (what C code prints is there too): the verdict and two lines of
+    # figures, nothing else (issue 10: hundreds of qpOASES lines for a failed plan)
+    assert len((r.stdout + r.stderr).splitlines()) <= 3, r.stdout + r.stderr
 
 
 def test_cli_plan_writes_json_and_plot(tmp_path):
