@@ -40,6 +40,9 @@ def test_override_file_changes_the_model(tmp_path):
      "actuators.r_over_kt2.swing_knee"),
     (lambda t: t["limits"].__setitem__("effort_nm", float("nan")), "limits.effort_nm"),
     (lambda t: t.__setitem__("colour", "red"), "colour"),
+    (lambda t: t["links"]["thigh"].__setitem__("com_m", 0.25), "links.thigh.com_m"),  # > 0.2 m
+    (lambda t: t["links"]["shank"].__setitem__("com_m", -0.01), "links.shank.com_m"),
+    (lambda t: t["links"]["torso"].__setitem__("centre", 0.1), "links.torso.centre"),
 ])
 def test_bad_parameters_name_the_key(mutate, key):
     tree = copy.deepcopy(_tree())
@@ -64,3 +67,37 @@ def test_mismatch_factors_scale_links():
     assert p.chain_links()[2].inertia_kgm2 == pytest.approx(0.009)
     with pytest.raises(ParamsError, match="mass_factors"):
         load_params().with_factors(mass_factors=[1.0, 1.0, -1.0, 1.0, 1.0])
+
+
+def test_the_centre_of_mass_position_along_each_link():
+    """com_m is measured from the joint nearer the hip (the knee for the shank, the hip for
+    thigh and torso). At q = 0 (stance leg and torso up, swing leg down) the CoM height of the
+    robot follows from that definition by hand."""
+    tree = copy.deepcopy(_tree())
+    com = {"shank": 0.06, "thigh": 0.05, "torso": 0.2}
+    for kind, c in com.items():
+        tree["links"][kind]["com_m"] = c
+    p = params_from_dict(tree)
+    sh, th, to = p.shank, p.thigh, p.torso
+    hip = sh.length_m + th.length_m
+    heights = {                              # link -> (mass, CoM height above the stance foot)
+        "stance shank": (sh.mass_kg, sh.length_m - com["shank"]),   # the knee is at L_shank
+        "stance thigh": (th.mass_kg, hip - com["thigh"]),
+        "torso": (to.mass_kg, hip + com["torso"]),
+        "swing thigh": (th.mass_kg, hip - com["thigh"]),
+        "swing shank": (sh.mass_kg, hip - th.length_m - com["shank"]),
+    }
+    expected = sum(m * z for m, z in heights.values()) / sum(m for m, _ in heights.values())
+    model = BipedModel(p)
+    assert float(model.com([0.0] * 5)[1]) == pytest.approx(expected, abs=1e-12)
+    assert float(BipedModel().com([0.0] * 5)[1]) != pytest.approx(expected, abs=1e-3)
+    assert p.to_dict()["links"]["thigh"]["com_m"] == 0.05          # round-trips
+    assert params_from_dict(p.to_dict()) == p
+
+
+def test_an_implausible_inertia_warns_but_loads():
+    tree = copy.deepcopy(_tree())
+    tree["links"]["shank"]["inertia_kgm2"] = 1.0        # radius of gyration 0.82 m on 0.2 m
+    with pytest.warns(UserWarning, match=r"^links\.shank\.inertia_kgm2: radius of gyration"):
+        p = params_from_dict(tree)
+    assert p.shank.inertia_kgm2 == 1.0

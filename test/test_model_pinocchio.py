@@ -177,3 +177,25 @@ def test_angular_momentum_about_a_point_matches_pinocchio(pin_model_ext, rng):
         r = data.com[0] - np.array([p[0], 0.0, p[1]])
         expected = h.angular[1] + np.cross(r, data.mass[0] * data.vcom[0])[1]
         assert float(m.angular_momentum(qe, ve, p)) == pytest.approx(expected, abs=1e-10)
+
+
+def test_a_robot_with_its_centres_of_mass_off_mid_length_matches_pinocchio(rng):
+    """RABBIT's CoM positions (shank 0.128 m from the knee, thigh 0.163 m and torso 0.425 m
+    from the hip, on 0.4/0.4/0.625 m links) through both the model and the URDF writer."""
+    import dataclasses
+
+    from biped_planner.model import BipedModel, load_params
+    from biped_planner.model.params import Link
+
+    params = dataclasses.replace(load_params(), shank=Link(0.4, 3.2, 0.93, 0.128),
+                                 thigh=Link(0.4, 6.8, 1.08, 0.163),
+                                 torso=Link(0.625, 20.0, 2.22, 0.425))
+    model = pin.buildModelFromXML(chain_urdf(params))
+    data = model.createData()
+    m = BipedModel(params)
+    for _ in range(20):
+        q, qd, qdd = random_state(rng)
+        np.testing.assert_allclose(np.asarray(m.inverse_dynamics(q, qd, qdd)).ravel(),
+                                   pin.rnea(model, data, q, qd, qdd), atol=1e-9, rtol=0)
+        np.testing.assert_allclose(np.asarray(m.com(q)).ravel(),
+                                   pin.centerOfMass(model, data, q)[[0, 2]], atol=1e-12)

@@ -68,13 +68,17 @@ N_ROBOT = 21
 
 def robot_vector(params: RobotParams) -> np.ndarray:
     """The :data:`N_ROBOT` numbers of ``params`` (mismatch factors applied) in the layout of
-    the generic functions' ``robot`` input. Every link's CoM is at mid-length."""
+    the generic functions' ``robot`` input. A link's CoM is given from its joint nearer the
+    hip (:attr:`~.params.Link.com_from_hip_side_m`); the stance shank's and thigh's chain-parent
+    joints are the other ends (ankle, knee)."""
     links = params.chain_links()
     r = np.zeros(N_ROBOT)
     r[R_LENGTH] = [lk.length_m for lk in links]
     r[R_MASS] = [lk.mass_kg for lk in links]
     r[R_INERTIA] = [lk.inertia_kgm2 for lk in links]
-    r[R_COM] = [0.5 * lk.length_m for lk in links]
+    from_hip = [lk.com_from_hip_side_m for lk in links]
+    r[R_COM] = [links[0].length_m - from_hip[0], links[1].length_m - from_hip[1], from_hip[2],
+                from_hip[3], from_hip[4]]
     r[R_GRAVITY] = params.gravity_mps2
     return r
 

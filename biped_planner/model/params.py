@@ -11,6 +11,7 @@ chain the links are, in the paper's numbering:
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
@@ -31,11 +32,19 @@ class ParamsError(checks.FieldError):
 
 @dataclasses.dataclass(frozen=True)
 class Link:
-    """One rigid link: length (m), mass (kg), inertia about its CoM on the sagittal axis."""
+    """One rigid link: length (m), mass (kg), inertia about its CoM on the sagittal axis, and
+    the CoM's distance along the link from the link's joint nearer the hip (the knee for the
+    shank, the hip for thigh and torso; None: mid-length)."""
 
     length_m: float
     mass_kg: float
     inertia_kgm2: float
+    com_m: float | None = None
+
+    @property
+    def com_from_hip_side_m(self) -> float:
+        """The CoM's distance from the joint nearer the hip (m; mid-length when not given)."""
+        return 0.5 * self.length_m if self.com_m is None else self.com_m
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,7 +73,8 @@ class RobotParams:
         for kind, fm, fi in zip(CHAIN_LINK_KINDS, self.mass_factors, self.inertia_factors,
                                 strict=True):
             base = self.link(kind)
-            out.append(Link(base.length_m, base.mass_kg * fm, base.inertia_kgm2 * fi))
+            out.append(dataclasses.replace(base, mass_kg=base.mass_kg * fm,
+                                           inertia_kgm2=base.inertia_kgm2 * fi))
         return tuple(out)
 
     @property
@@ -106,7 +116,8 @@ class RobotParams:
         :func:`params_from_dict`)."""
         return {
             "gravity_mps2": self.gravity_mps2,
-            "links": {k: dataclasses.asdict(self.link(k)) for k in LINK_KINDS},
+            "links": {k: {f: v for f, v in dataclasses.asdict(self.link(k)).items()
+                          if v is not None} for k in LINK_KINDS},
             "actuators": {"r_over_kt2": dict(zip(ACTUATED_JOINTS, self.r_over_kt2, strict=True))},
             "limits": {"effort_nm": self.effort_limit_nm,
                        "velocity_radps": self.velocity_limit_radps},
@@ -130,8 +141,9 @@ def drawn_params(seed: int, spread: float = 0.3, base: RobotParams | None = None
 
     def draw(link: Link) -> Link:
         f = rng.uniform(1 - spread, 1 + spread, 3)
+        com = None if link.com_m is None else float(link.com_m * f[0])
         return Link(float(link.length_m * f[0]), float(link.mass_kg * f[1]),
-                    float(link.inertia_kgm2 * f[2]))
+                    float(link.inertia_kgm2 * f[2]), com)
 
     return dataclasses.replace(base, shank=draw(base.shank), thigh=draw(base.thigh),
                                torso=draw(base.torso))
@@ -144,6 +156,31 @@ def _number(tree: Mapping[str, Any], key: str, path: str) -> float:
     if key not in tree:
         raise ParamsError(f"{path}: missing key")
     return checks.number(path, tree[key], gt=0, error=ParamsError)
+
+
+#: Keys of a link in a robot file (com_m optional).
+LINK_KEYS = ("length_m", "mass_kg", "inertia_kgm2", "com_m")
+
+
+def _link(tree: Mapping[str, Any], path: str) -> Link:
+    """One link of a robot file, validated (``path`` names it in errors). An inertia whose
+    radius of gyration exceeds the link's length is implausible for a link of that length: a
+    warning, not a refusal (a link may carry a heavy motor far out)."""
+    unknown = sorted(set(tree) - set(LINK_KEYS))
+    if unknown:
+        raise ParamsError(f"{path}.{unknown[0]}: unknown key (a link has {', '.join(LINK_KEYS)})")
+    length = _number(tree, "length_m", f"{path}.length_m")
+    mass = _number(tree, "mass_kg", f"{path}.mass_kg")
+    inertia = _number(tree, "inertia_kgm2", f"{path}.inertia_kgm2")
+    com = None
+    if "com_m" in tree:
+        com = checks.number(f"{path}.com_m", tree["com_m"], ge=0, le=length, error=ParamsError)
+    gyration = (inertia / mass) ** 0.5
+    if gyration > length:
+        warnings.warn(f"{path}.inertia_kgm2: radius of gyration {gyration:.3g} m is beyond the "
+                      f"link's length {length:.3g} m (implausible for a slender link)",
+                      stacklevel=3)
+    return Link(length, mass, inertia, com)
 
 
 def _mapping(tree: Mapping[str, Any], key: str, path: str) -> Mapping[str, Any]:
@@ -163,11 +200,7 @@ def params_from_dict(tree: Mapping[str, Any]) -> RobotParams:
     links = {}
     for kind in LINK_KINDS:
         lt = _mapping(links_tree, kind, f"links.{kind}")
-        links[kind] = Link(
-            length_m=_number(lt, "length_m", f"links.{kind}.length_m"),
-            mass_kg=_number(lt, "mass_kg", f"links.{kind}.mass_kg"),
-            inertia_kgm2=_number(lt, "inertia_kgm2", f"links.{kind}.inertia_kgm2"),
-        )
+        links[kind] = _link(lt, f"links.{kind}")
     act = _mapping(_mapping(tree, "actuators", "actuators"), "r_over_kt2", "actuators.r_over_kt2")
     r_over_kt2 = tuple(_number(act, j, f"actuators.r_over_kt2.{j}") for j in ACTUATED_JOINTS)
     limits = _mapping(tree, "limits", "limits")

@@ -2,7 +2,9 @@
 # "A study on optimal motion of a biped locomotion machine".
 # Override any key with your own file: biped_planner.model.params.load_params(path).
 # Units are SI and in the key names. Assumptions (docs/model.md): each link's centre of mass
-# at mid-length; the torso pivots at the hip; both hips share that point; point feet.
+# at mid-length (a link may say otherwise with com_m: the CoM's distance along the link from
+# its joint nearer the hip, i.e. the knee for the shank, the hip for thigh and torso); the torso
+# pivots at the hip; both hips share that point; point feet.
 
 gravity_mps2: 9.81
 
