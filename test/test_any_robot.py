@@ -2,6 +2,7 @@
 (issue 10, item 1): the robot's numbers are inputs of the compiled functions, not constants."""
 import dataclasses
 import json
+import math
 
 import numpy as np
 import pinocchio as pin
@@ -70,3 +71,28 @@ def test_a_rabbit_sized_robot_plans_with_bounds_relative_to_its_legs():
     leg = params.leg_length_m
     assert 0.6 * leg - 1e-6 <= hip_z.min() and hip_z.max() <= 0.99 * leg + 1e-6
     assert plan.max_abs_ankle_torque < 1e-9       # at the nodes; measured 5e-14 N m
+
+
+def test_twice_the_robot_has_the_optimum_scaled():
+    """table1_x2 is Table 1 in units scaled by 2 in length, 8 in mass and sqrt(2) in time.
+    Asked the scaled gait (stride x2, period x sqrt2, swing height x2, touchdown speed x sqrt2,
+    W x 1/sqrt2), its optimum must be Table 1's scaled: J x 256 sqrt2, the same joint angles
+    over normalised time. Any absolute constant left in the planner (a bound, a guess, a
+    tolerance that matters) breaks this."""
+    from biped_planner.model.params import shipped_robot_path
+
+    r2 = math.sqrt(2.0)
+    base = GaitSpec()
+    one = Planner().plan(base)
+    scaled = base.replace(stride_m=2 * base.stride_m, period_s=r2 * base.period_s,
+                          impulse_weight=base.impulse_weight / r2,
+                          swing_height_m=2 * base.swing_height_m,
+                          touchdown_speed_mps=r2 * base.touchdown_speed_mps)
+    two = Planner(model=BipedModel(load_params(shipped_robot_path("table1_x2")))).plan(scaled)
+    assert one.success and two.success, (one.message, two.message)
+    # measured: J equal to 2e-16 relative, angles to 2e-14 rad (the same solver path, scaled)
+    assert two.cost == pytest.approx(256 * r2 * one.cost, rel=1e-9)
+    s = np.linspace(0.0, 1.0, 201)
+    q1 = one.evaluate(s * one.period_s)["q"]
+    q2 = two.evaluate(s * two.period_s)["q"]
+    assert np.max(np.abs(q2 - q1)) < 1e-9                     # rad

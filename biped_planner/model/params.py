@@ -223,6 +223,11 @@ def default_params_path() -> Path:
     return Path(str(resources.files("biped_planner.model") / "data" / "robots" / "table1.yaml"))
 
 
+def shipped_robot_path(name: str) -> Path:
+    """The robot file shipped under ``name`` (``data/robots/<name>.yaml``)."""
+    return default_params_path().with_name(f"{name}.yaml")
+
+
 def load_params(path: str | Path | None = None) -> RobotParams:
     """Load and validate a parameter file (default: Table 1 of the paper)."""
     path = Path(path) if path is not None else default_params_path()
