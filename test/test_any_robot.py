@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import math
+import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -96,3 +97,53 @@ def test_twice_the_robot_has_the_optimum_scaled():
     q1 = one.evaluate(s * one.period_s)["q"]
     q2 = two.evaluate(s * two.period_s)["q"]
     assert np.max(np.abs(q2 - q1)) < 1e-9                     # rad
+
+
+#: The shipped robots and the gait each is walked at (table1_x2: Table 1's gait scaled).
+SHIPPED = {"table1": GaitSpec(),
+           "rabbit": GaitSpec(stride_m=0.4, period_s=0.8),
+           "table1_x2": GaitSpec(stride_m=0.4, period_s=math.sqrt(2) * 0.6,
+                                 impulse_weight=10 / math.sqrt(2), swing_height_m=0.08,
+                                 touchdown_speed_mps=math.sqrt(2) * 0.05),
+           "heavy_torso": GaitSpec()}
+
+
+@pytest.fixture(scope="module")
+def shipped_plans():
+    from biped_planner.model.params import shipped_robot_path
+
+    out = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)        # RABBIT's inertias warn (by design)
+        for name, spec in SHIPPED.items():
+            params = load_params(shipped_robot_path(name))
+            model = BipedModel(params)
+            out[name] = (params, model, Planner(model=model).plan(spec))
+    return out
+
+
+@pytest.mark.parametrize("name", list(SHIPPED))
+def test_every_shipped_robot_plans_within_its_margins(shipped_plans, name):
+    params, model, plan = shipped_plans[name]
+    assert plan.success, plan.message
+    ev = plan.evaluate(plan.sample_times(1000.0))
+    weight_n = params.total_mass_kg * params.gravity_mps2
+    ankle = np.max(np.abs(ev["tau"][:, 0]))
+    assert ankle <= 1e-3 * weight_n * params.leg_length_m, ankle
+    force = ev["force"]
+    opt = Planner(model=model).options
+    assert np.min(force[:, 1]) >= opt.normal_force_margin * weight_n * (1 - 1e-6)
+    assert np.max(np.abs(force[:, 0]) / force[:, 1]) <= opt.mu + 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("factor", [1.0, 1.1, 0.9])
+@pytest.mark.parametrize("name", ["rabbit", "table1_x2", "heavy_torso"])
+def test_every_shipped_robot_walks_20_steps_without_ros(shipped_plans, name, factor):
+    """Table 1 walks in test_closed_loop.py; the others here, nominal and with every link's
+    mass and inertia x1.1 and x0.9 (measured: 20 of 20 in each case)."""
+    params, model, plan = shipped_plans[name]
+    plant = Plant(PlantConfig(mass_factors=(factor,) * 5, inertia_factors=(factor,) * 5),
+                  params=params)
+    r = run_loop(plan, 20, plant=plant, model=model)
+    assert r.steps == 20 and not r.fell, (name, factor, r.fall_reason)
