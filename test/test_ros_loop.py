@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 from conftest import ros_env
 
+from biped_controller.app.closed_loop import run_loop
 from biped_controller.app.demo import DemoConfig, mass_factors_for, run_demo
 from biped_planner.gait import GaitSpec
 from biped_planner.model.joints import ACTUATED_JOINTS
+from biped_planner.planner import plan_gait
 
 VENV = Path(sys.prefix)
 QUIET = {"progress": lambda line: None}
@@ -142,6 +144,21 @@ def test_demo_with_model_mismatch_walks_20_steps(domain, factors):
     r = run_demo(DemoConfig(steps=20, mass_factors=factors, eigenvalue=False, bag_dir=None,
                             domain_id=domain, probe_s=0), **QUIET)
     assert r["steps_walked"] == 20 and not r["fell"], (factors, r["fall_reason"])
+
+
+@pytest.mark.slow
+def test_demo_walks_another_robot_20_steps_and_compiles_nothing(domain):
+    """`biped demo --robot rabbit --stride 0.4 --period 0.8`: the planner, controller and plant
+    nodes take the robot by name; the compiled functions serve it (the cache gains no file)."""
+    from biped_planner.compiled import cache_dir
+
+    run_loop(plan_gait(), 1)                    # Table 1's functions compiled (or loaded)
+    before = sorted(cache_dir().glob("*.so"))
+    r = run_demo(DemoConfig(robot="rabbit", steps=20, stride_m=0.4, period_s=0.8,
+                            eigenvalue=False, bag_dir=None, domain_id=domain, probe_s=0),
+                 **QUIET)
+    assert r["steps_walked"] == 20 and not r["fell"], r["fall_reason"]
+    assert sorted(cache_dir().glob("*.so")) == before
 
 
 @pytest.mark.slow

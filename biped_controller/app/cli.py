@@ -33,15 +33,15 @@ class _Parser(OneLineParser):
 
 # ----------------------------------------------------------------------------- model
 def _cmd_model(args) -> int:
-    from biped_planner.model import default_model, load_params
     from biped_planner.model.dynamics import BipedModel
+    from biped_planner.model.params import load_robot
     from biped_planner.model.urdf import biped_urdf, chain_urdf, shipped_urdf_path
 
-    params = load_params(args.params) if args.params else load_params()
+    params = load_robot(args.robot)
     if args.urdf:
         sys.stdout.write(chain_urdf(params) if args.urdf == "chain" else biped_urdf(params))
         return 0
-    model = BipedModel(params) if args.params else default_model()
+    model = BipedModel(params)
     summary = {
         "total_mass_kg": model.total_mass,
         "leg_length_m": params.leg_length_m,
@@ -71,12 +71,12 @@ def _spec_from_args(args):
 def _planner_from_args(args):
     from biped_planner.gait import PlannerOptions
     from biped_planner.model.dynamics import BipedModel
-    from biped_planner.model.params import load_params
+    from biped_planner.model.params import load_robot
     from biped_planner.planner import Planner
 
     options = PlannerOptions(nodes=args.nodes, verbose=args.verbose,
                              multi_start=args.multi_start).validated()
-    model = BipedModel(load_params(args.params)) if args.params else None
+    model = BipedModel(load_robot(args.robot))
     return Planner(model, options, progress=lambda msg: sys.stderr.write(f"biped plan: {msg}\n"))
 
 
@@ -112,6 +112,14 @@ def _cmd_plan(args) -> int:
     return 0 if plan.success else 1
 
 
+def _add_robot_argument(p):
+    from biped_planner.model.params import DEFAULT_ROBOT, shipped_robots
+
+    p.add_argument("--robot", default=DEFAULT_ROBOT, metavar="NAME|FILE",
+                   help=f"a shipped robot ({', '.join(shipped_robots())}) or a robot YAML "
+                        f"(default: {DEFAULT_ROBOT}, the paper's Table 1)")
+
+
 def _add_gait_arguments(p):
     """The request's fields (defaults: GaitSpec's) and the planner's options."""
     d = GaitSpec()
@@ -135,15 +143,19 @@ def _add_gait_arguments(p):
                    help="Chebyshev-Lobatto intervals")
     p.add_argument("--multi-start", type=int, default=PlannerOptions.multi_start, metavar="N",
                    help="extra starts after a failure")
-    p.add_argument("--params", help="robot parameter YAML (default: Table 1)")
+    _add_robot_argument(p)
     p.add_argument("--verbose", action="store_true", help="print the solver's iterations")
 
 
 def _cmd_figures(args) -> int:
     from biped_planner.figures import DEFAULT_WEIGHTS, make_figures
+    from biped_planner.model.dynamics import BipedModel
+    from biped_planner.model.params import load_robot
+    from biped_planner.planner import Planner
 
     weights = args.weights or DEFAULT_WEIGHTS
-    result = make_figures(args.out, weights=weights,
+    planner = Planner(BipedModel(load_robot(args.robot)))
+    result = make_figures(args.out, planner=planner, weights=weights,
                           progress=lambda msg: sys.stdout.write(f"  {msg}\n"))
     for path in result["files"].values():
         sys.stdout.write(f"wrote {path}\n")
@@ -163,8 +175,10 @@ def _cmd_bench(args) -> int:
 
     if args.what == "planner":
         from biped_controller.app.bench.planner import bench_planner
+        from biped_planner.model.dynamics import BipedModel
+        from biped_planner.model.params import load_robot
 
-        bench_planner(repeats=args.repeats, out=say)
+        bench_planner(repeats=args.repeats, out=say, model=BipedModel(load_robot(args.robot)))
         return 0
     if args.what == "recorder":
         from biped_controller.app.bench.recorder import bench_recorder
@@ -200,7 +214,7 @@ def _cmd_demo(args) -> int:
     )
     from biped_controller.app.recorder_process import RecorderDied
     from biped_planner.fileio import check_output_file
-    from biped_planner.model.params import load_params
+    from biped_planner.model.params import load_robot
 
     factors = mass_factors_for(args.mass_scale, args.mass_seed)
     cfg = DemoConfig(steps=args.steps, stride_m=args.stride, period_s=args.period,
@@ -208,12 +222,12 @@ def _cmd_demo(args) -> int:
                      mode=args.mode, replan_stride_m=args.replan_stride,
                      replan_at_step=args.replan_at_step, eigenvalue=not args.no_eigenvalue,
                      bag_dir=None if args.no_bag else (args.bag or ""),
-                     domain_id=args.domain_id)
-    cfg.validated(load_params())                     # bad input: exit 2 before anything starts
+                     domain_id=args.domain_id, robot=args.robot)
+    cfg.validated(load_robot(cfg.robot))             # bad input: exit 2 before anything starts
     if args.json:                                    # the results must not be lost at the end
         check_output_file("json", args.json)
     demo_environment()
-    sys.stdout.write(f"biped demo: {cfg.steps} steps, S = {cfg.stride_m} m, "
+    sys.stdout.write(f"biped demo: {cfg.robot}, {cfg.steps} steps, S = {cfg.stride_m} m, "
                      f"t_f = {cfg.period_s} s, link mass factors {[round(f, 3) for f in factors]}"
                      + (f", push {cfg.push_ns} N s" if cfg.push_ns else "") + "\n")
     try:
@@ -291,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("model", help="print the robot model (Table 1) or its URDF")
-    p.add_argument("--params", help="robot parameter YAML (default: Table 1)")
+    _add_robot_argument(p)
     p.add_argument("--urdf", choices=["chain", "biped"], help="print a URDF instead of the summary")
     p.set_defaults(func=_cmd_model)
 
@@ -304,12 +318,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("figures", help="reproduce the paper's Figs. 4-6 and the W table")
     p.add_argument("--out", required=True, metavar="DIR")
+    _add_robot_argument(p)
     p.add_argument("--weights", type=_weights, metavar="W1,W2,...",
                    help="impulse weights for Fig. 6 (default 7 values)")
     p.set_defaults(func=_cmd_figures)
 
     p = sub.add_parser("bench", help="benchmarks that print measured figures")
     p.add_argument("what", choices=["planner", "loop", "recorder", "replay", "memory"])
+    _add_robot_argument(p)                          # planner: the robot planned for
     p.add_argument("--bag", metavar="BAG",
                    help="replay: the bag (folder or .mcap) to replay; memory: the bag to analyse "
                         "(recorded there first if it does not exist; none: a temporary 200-step "
@@ -330,6 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="walk the robot: planner, controller and plant nodes "
                        "in one process")
     d = DemoConfig
+    _add_robot_argument(p)
     p.add_argument("--steps", type=int, default=d.steps)
     p.add_argument("--stride", type=float, default=d.stride_m, metavar="M")
     p.add_argument("--period", type=float, default=d.period_s, metavar="S")
@@ -389,6 +406,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    import warnings
+
+    # a warning (e.g. an implausible inertia in a robot file) is one line, like the errors
+    warnings.formatwarning = (lambda message, category, *rest:
+                              f"biped {args.command}: warning: {message}\n")
     try:
         return int(args.func(args) or 0)
     except UsageError as exc:

@@ -41,7 +41,7 @@ from biped_planner import checks
 from biped_planner.fileio import write_text_atomic
 from biped_planner.gait import GaitSpec
 from biped_planner.model.joints import ACTUATED_JOINTS
-from biped_planner.model.params import RobotParams
+from biped_planner.model.params import DEFAULT_ROBOT, RobotParams
 
 #: Per-link mass factors of ``--mass-seed K``: uniform in this range, seeded with K.
 MASS_SEED_RANGE = (0.9, 1.1)
@@ -82,6 +82,7 @@ def mass_factors_for(scale: float | None = None, seed: int | None = None) -> tup
 class DemoConfig:
     """What the demo walks. Gait defaults are GaitSpec's; SI units in the names."""
 
+    robot: str = DEFAULT_ROBOT                # a shipped robot's name or a robot YAML
     steps: int = 20
     stride_m: float = GaitSpec.stride_m
     period_s: float = GaitSpec.period_s
@@ -184,7 +185,9 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         from biped_controller.app.closed_loop import step_map_eigenvalue
 
         try:
-            lam, _ = step_map_eigenvalue(plan)
+            from biped_controller.sim.plant import PlantConfig
+
+            lam, _ = step_map_eigenvalue(plan, plant_config=PlantConfig(robot=cfg.robot))
             result["step_map_eigenvalue"] = lam
         except RuntimeError as exc:
             result["step_map_eigenvalue"] = None
@@ -307,21 +310,22 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
             recorder = RecorderProcess(str(bag), env=_recorder_env(cfg))
         # the start-up plan waits until the demo listens for the planner's answer (and, with a
         # bag, until the recorder has matched every publisher)
-        planner = PlannerNode(context=context, parameter_overrides=sim + [
+        robot = [Parameter("robot", value=str(cfg.robot))]
+        planner = PlannerNode(context=context, parameter_overrides=sim + robot + [
             Parameter("stride_m", value=float(cfg.stride_m)),
             Parameter("period_s", value=float(cfg.period_s)),
             Parameter("plan_at_startup", value=False)])
         # the controller needs no /clock: it stamps with the state it answers, its timers
         # are wall
-        controller = ControllerNode(context=context,
-                                    parameter_overrides=[Parameter("mode", value=cfg.mode)])
+        controller = ControllerNode(context=context, parameter_overrides=robot + [
+            Parameter("mode", value=cfg.mode)])
         factors = [float(x) for x in cfg.mass_factors]
         plant_params = [Parameter("mass_factors", value=factors),
                         Parameter("inertia_factors", value=factors),
                         Parameter("push_impulse_ns", value=float(cfg.push_ns)),
                         Parameter("push_time_s", value=float(cfg.push_time) if cfg.push_ns
                                   else -1.0),
-                        Parameter("max_steps", value=int(cfg.steps))]
+                        Parameter("max_steps", value=int(cfg.steps))] + robot
         plant_params += [Parameter(k, value=v) for k, v in cfg.extra_plant_params.items()]
         plant = PlantNode(context=context, parameter_overrides=plant_params)
         executor = EventsExecutor(context=context)

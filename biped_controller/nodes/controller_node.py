@@ -11,8 +11,8 @@ Topics
 A second publisher of its inputs while walking (another graph in the same ROS domain) is
 warned about once per new count (:class:`biped_controller.nodes.plant_node.PublisherWatch`).
 Parameters: mode (phase-ct | time-pd), kp, kd, pd_kp, pd_kd (4 each), state_timeout_s (wall
-clock: without state for longer, safe mode = damping only), params_file (the nominal model),
-adjust (bool), adjust_gain, stride/period thresholds.
+clock: without state for longer, safe mode = damping only), robot (the nominal model: a
+shipped robot's name or a robot YAML), adjust (bool), adjust_gain, stride/period thresholds.
 """
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ from biped_planner import checks
 from biped_planner.fileio import write_text_atomic
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.joints import ACTUATED_JOINTS, ACTUATED_PHYSICAL, actuated_to_physical
-from biped_planner.model.params import load_params
+from biped_planner.model.params import DEFAULT_ROBOT, load_robot
 from biped_planner.ros.messages import (
     chain_state_from_joint_state,
     plan_from_msg,
@@ -58,7 +58,7 @@ class ControllerNode(Node):
         self.state_timeout_s = checks.number(
             "state_timeout_s", self.declare_parameter("state_timeout_s", 2.0).value, gt=0)
         self.summary_json = self.declare_parameter("summary_json", "").value
-        params_file = self.declare_parameter("params_file", "").value
+        robot = self.declare_parameter("robot", DEFAULT_ROBOT).value
         self.adjust_enabled = bool(self.declare_parameter("adjust", True).value)
         a = AdjustConfig()
         self.adjust_config = AdjustConfig(
@@ -68,7 +68,7 @@ class ControllerNode(Node):
             period_threshold_s=float(self.declare_parameter("period_threshold_s",
                                                             a.period_threshold_s).value)
         ).validated()
-        self.model = BipedModel(load_params(params_file or None))
+        self.model = BipedModel(load_robot(robot))
         self.controller: WalkingController | None = None
         self.adjuster: GaitAdjuster | None = None
         self.messages_sent = collections.Counter()         # per topic, what this node sent

@@ -21,7 +21,7 @@ same ROS domain: a second demo, a replay) is warned about once per new count
 Parameters: control_period_s, internal_step_s, mu, lockstep, lockstep_timeout_s,
 mass_factors, inertia_factors (5 each), push_impulse_ns, push_time_s (< 0: none),
 impulse_spread_s, noise_position_rad, noise_velocity_radps, noise_seed, delay_periods,
-params_file.
+robot (a shipped robot's name or a robot YAML; the true robot, before the factors).
 """
 from __future__ import annotations
 
@@ -118,7 +118,7 @@ class PlantNode(Node):
             push_impulse_ns=float(dp("push_impulse_ns", d.push_impulse_ns)),
             push_time_s=push_time if push_time >= 0 else None,
             impulse_spread_s=float(dp("impulse_spread_s", d.impulse_spread_s)),
-            params_path=dp("params_file", "") or None)
+            robot=dp("robot", d.robot))
         self.control_period_s = checks.number(
             "control_period_s", dp("control_period_s", CONTROL_PERIOD_S), gt=0)
         self.lockstep = bool(dp("lockstep", True))

@@ -48,7 +48,7 @@ from biped_planner.model.joints import (
     chain_to_physical,
     other_leg,
 )
-from biped_planner.model.params import RobotParams, load_params
+from biped_planner.model.params import DEFAULT_ROBOT, RobotParams, load_robot
 
 __all__ = ["PlantConfig", "Plant", "PlantEvent", "FALL_REASONS"]
 
@@ -116,8 +116,8 @@ class PlantConfig:
     block_substeps: int = 4
     #: Compile the fused functions to C (disk-cached; falls back to the CasADi VM).
     compile: bool = True
-    #: Robot parameter file (None: Table 1).
-    params_path: Optional[str] = None
+    #: The true robot, before the mismatch factors: a shipped name or a robot YAML.
+    robot: str = DEFAULT_ROBOT
 
     def __post_init__(self):
         for name in ("internal_step_s", "mu", "max_joint_rate_radps", "guard_tolerance_m",
@@ -277,7 +277,7 @@ class Plant:
     def __init__(self, config: PlantConfig | None = None, params: RobotParams | None = None):
         self.config = config if config is not None else PlantConfig()
         cfg = self.config
-        base = params if params is not None else load_params(cfg.params_path)
+        base = params if params is not None else load_robot(cfg.robot)
         self.params = base.with_factors(cfg.mass_factors, cfg.inertia_factors)
         self.model = BipedModel(self.params)          # the TRUE model
         self.effort_limit_nm = float(self.model.effort_limit)

@@ -228,6 +228,39 @@ def shipped_robot_path(name: str) -> Path:
     return default_params_path().with_name(f"{name}.yaml")
 
 
+#: The robot when none is named.
+DEFAULT_ROBOT = "table1"
+
+
+def shipped_robots() -> list[str]:
+    """The names of the shipped robot files (``biped_planner/model/data/robots``)."""
+    return sorted(p.stem for p in default_params_path().parent.glob("*.yaml"))
+
+
+def robot_path(robot: str | Path | None) -> Path:
+    """The file of ``robot``: a shipped name (``rabbit``), a robot YAML path, or None / ""
+    for :data:`DEFAULT_ROBOT`. Raises ParamsError (``robot: ...``) for anything else."""
+    text = str(robot).strip() if robot is not None else ""
+    if not text:
+        return shipped_robot_path(DEFAULT_ROBOT)
+    if text in shipped_robots():
+        return shipped_robot_path(text)
+    path = Path(text)
+    if path.suffix.lower() == ".urdf":
+        raise ParamsError(f"robot: {text}: URDF robots are not read yet; give a robot YAML")
+    if path.suffix.lower() in (".yaml", ".yml") or path.exists():
+        if not path.is_file():
+            raise ParamsError(f"robot: no such file {text}")
+        return path
+    raise ParamsError(f"robot: {text!r} is neither a shipped robot ({', '.join(shipped_robots())})"
+                      f" nor a .yaml file")
+
+
+def load_robot(robot: str | Path | None = None) -> RobotParams:
+    """The robot named by ``robot`` (see :func:`robot_path`), loaded and validated."""
+    return load_params(robot_path(robot))
+
+
 def load_params(path: str | Path | None = None) -> RobotParams:
     """Load and validate a parameter file (default: Table 1 of the paper)."""
     path = Path(path) if path is not None else default_params_path()

@@ -1,7 +1,7 @@
 """Publishes the robot's URDF on ``/robot_description`` (std_msgs/String, transient_local).
 
 Parameters: ``urdf`` (``biped`` = the two-legged robot, ``chain`` = the single-support
-chain of the model) and ``params_file`` (robot parameter YAML; empty = Table 1).
+chain of the model) and ``robot`` (a shipped robot's name or a robot YAML; default table1).
 Run: ``ros2 run biped_locomotion description_node`` or ``biped node description``.
 """
 from __future__ import annotations
@@ -10,7 +10,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from biped_planner import checks
-from biped_planner.model.params import load_params
+from biped_planner.model.params import DEFAULT_ROBOT, load_robot
 from biped_planner.model.urdf import biped_urdf, chain_urdf
 from biped_planner.ros.qos import LATCHED
 from biped_planner.ros.runtime import run_node
@@ -21,8 +21,7 @@ class DescriptionNode(Node):
     def __init__(self, **kwargs):
         super().__init__("robot_description", **kwargs)
         which = self.declare_parameter("urdf", "biped").value
-        params_file = self.declare_parameter("params_file", "").value
-        params = load_params(params_file or None)
+        params = load_robot(self.declare_parameter("robot", DEFAULT_ROBOT).value)
         checks.one_of("urdf", which, ("biped", "chain"))
         text = biped_urdf(params) if which == "biped" else chain_urdf(params)
         self.publisher = self.create_publisher(String, "/robot_description", LATCHED)

@@ -12,9 +12,10 @@ Topics
   pub  /biped/markers        visualization_msgs/MarkerArray     the robot, ~30 Hz (from the
                                                                 plant's state)
   sub  /joint_states, /biped/contact                  for the markers
-Parameters: params_file (robot YAML, '' = Table 1), nodes (Chebyshev intervals), the default
-request's fields (stride_m, period_s, impulse_weight, ...: the start-up gait), trajectory_rate_hz,
-markers_rate_hz, plan_at_startup (default true), request_policy, request_queue_depth. All are
+Parameters: robot (a shipped robot's name or a robot YAML; default table1), nodes (Chebyshev
+intervals), the default request's fields (stride_m, period_s, impulse_weight, ...: the start-up
+gait), trajectory_rate_hz, markers_rate_hz, plan_at_startup (default true), request_policy,
+request_queue_depth. All are
 checked at construction (a bad one: one line naming it, exit code 2, before any build).
 
 Requests. A request's fields are checked on arrival (an invalid one is answered at once with a
@@ -50,7 +51,7 @@ from visualization_msgs.msg import MarkerArray
 from biped_planner import checks
 from biped_planner.gait import GaitSpec, GaitSpecError, PlannerOptions
 from biped_planner.model.dynamics import BipedModel
-from biped_planner.model.params import load_params
+from biped_planner.model.params import DEFAULT_ROBOT, load_robot
 from biped_planner.planner import Planner
 from biped_planner.ros.markers import robot_markers
 from biped_planner.ros.messages import (
@@ -88,7 +89,7 @@ class PlannerNode(Node):
         defaults = GaitSpec()
         for f in SPEC_FIELDS:
             self.declare_parameter(f, getattr(defaults, f))
-        params_file = self.declare_parameter("params_file", "").value
+        robot = self.declare_parameter("robot", DEFAULT_ROBOT).value
         options = PlannerOptions(
             nodes=self.declare_parameter("nodes", PlannerOptions.nodes).value).validated()
         self.trajectory_rate_hz = checks.number(
@@ -104,7 +105,7 @@ class PlannerNode(Node):
             self.declare_parameter("request_queue_depth", REQUEST_QUEUE_DEPTH).value, ge=1)
         plan_at_startup = checks.flag(
             "plan_at_startup", self.declare_parameter("plan_at_startup", True).value)
-        params = load_params(params_file or None)
+        params = load_robot(robot)
         # the start-up gait: its fields are parameters of the same names
         self._startup = GaitSpec(**{f: self.get_parameter(f).value for f in SPEC_FIELDS},
                                  request_id="startup").validated(params)

@@ -7,10 +7,10 @@ controller:
   kd: double_array
   kp: double_array
   mode: string
-  params_file: string
   pd_kd: double_array
   pd_kp: double_array
   period_threshold_s: double
+  robot: string
   start_type_description_service: bool
   state_timeout_s: double
   stride_threshold_m: double
@@ -22,11 +22,11 @@ planner:
   method: string
   modes: integer
   nodes: integer
-  params_file: string
   period_s: double
   plan_at_startup: bool
   request_policy: string
   request_queue_depth: integer
+  robot: string
   start_type_description_service: bool
   stride_m: double
   swing_height_m: double
@@ -49,9 +49,9 @@ plant:
   noise_position_rad: double
   noise_seed: integer
   noise_velocity_radps: double
-  params_file: string
   push_impulse_ns: double
   push_time_s: double
+  robot: string
   start_type_description_service: bool
   summary_json: string
   use_sim_time: bool
@@ -83,7 +83,7 @@ replay:
   wait_for_subscribers: integer
   wait_timeout_s: double
 robot_description:
-  params_file: string
+  robot: string
   start_type_description_service: bool
   urdf: string
   use_sim_time: bool

@@ -20,9 +20,11 @@ def _median(values):
     return statistics.median(values) if values else float("nan")
 
 
-def bench_planner(repeats: int = 5, spec: GaitSpec | None = None, out=print) -> dict:
+def bench_planner(repeats: int = 5, spec: GaitSpec | None = None, out=print,
+                  model=None) -> dict:
+    """Solve times of the methods for ``model``'s robot (default Table 1), printed."""
     spec = spec or GaitSpec()
-    planner = Planner(options=PlannerOptions(), progress=lambda m: out(f"  ({m})"))
+    planner = Planner(model, options=PlannerOptions(), progress=lambda m: out(f"  ({m})"))
     results = {}
     for method in ("fourier-sqp", "fourier-ipopt"):
         s = spec.replace(method=method)
@@ -44,7 +46,8 @@ def bench_planner(repeats: int = 5, spec: GaitSpec | None = None, out=print) -> 
         t0 = time.perf_counter()
 
         def solve(start, swing=swing):
-            return plan_collocation(col_spec, start, planner.model, planner.options, swing=swing)
+            return plan_collocation(col_spec, start, planner.model, planner.options,
+                                    swing=swing)
 
         first = solve(fourier)
         cold = [solve(fourier) for _ in range(repeats)]          # from the Fourier plan
