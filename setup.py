@@ -46,6 +46,9 @@ def _data_files():
     urdf_files = _files("biped_planner/model/data/*.urdf")
     if urdf_files:
         data_files.append(("share/" + PACKAGE_NAME + "/urdf", urdf_files))
+    robot_files = _files("biped_planner/model/data/robots/*.yaml")
+    if robot_files:
+        data_files.append(("share/" + PACKAGE_NAME + "/robots", robot_files))
     return data_files
 
 

@@ -110,3 +110,8 @@ def test_colcon_installs_messages_and_package_data(colcon_install):
     share = _prefix(install, "biped_locomotion") / "share" / "biped_locomotion"
     for urdf in (p for p in data if p.suffix == ".urdf"):
         assert (share / "urdf" / urdf.name).is_file(), urdf.name
+    robots = sorted((src / "biped_planner" / "model" / "data" / "robots").glob("*.yaml"))
+    assert len(robots) >= 4
+    for robot in robots:                       # the shipped robots, in the package and in share
+        assert (site / "biped_planner" / "model" / "data" / "robots" / robot.name).is_file()
+        assert (share / "robots" / robot.name).is_file(), robot.name
