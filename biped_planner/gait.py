@@ -142,6 +142,12 @@ class GaitSpec:
         checks.flag("use_impulse", self.use_impulse, **err)
         return self
 
+    @classmethod
+    def for_robot(cls, robot: RobotParams) -> "GaitSpec":
+        """The default request for ``robot``: its file's default gait where it gives one,
+        these defaults elsewhere (Table 1's file gives none: ``GaitSpec()``)."""
+        return cls(**dict(robot.default_gait))
+
     def replace(self, **changes) -> "GaitSpec":
         """A copy with the given fields changed (not validated)."""
         return dataclasses.replace(self, **changes)

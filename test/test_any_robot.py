@@ -99,13 +99,22 @@ def test_twice_the_robot_has_the_optimum_scaled():
     assert np.max(np.abs(q2 - q1)) < 1e-9                     # rad
 
 
-#: The shipped robots and the gait each is walked at (table1_x2: Table 1's gait scaled).
-SHIPPED = {"table1": GaitSpec(),
-           "rabbit": GaitSpec(stride_m=0.4, period_s=0.8),
-           "table1_x2": GaitSpec(stride_m=0.4, period_s=math.sqrt(2) * 0.6,
-                                 impulse_weight=10 / math.sqrt(2), swing_height_m=0.08,
-                                 touchdown_speed_mps=math.sqrt(2) * 0.05),
-           "heavy_torso": GaitSpec()}
+#: The shipped robots (each walked at its file's default gait: GaitSpec.for_robot).
+SHIPPED = ("table1", "rabbit", "table1_x2", "heavy_torso")
+
+
+def test_a_robot_files_default_gait_is_the_default_request():
+    """rabbit's file gives 0.4 m in 0.8 s, table1_x2's Table 1's gait scaled, Table 1's none."""
+    from biped_planner.model.params import load_robot
+
+    assert GaitSpec.for_robot(load_robot("table1")) == GaitSpec()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)        # RABBIT's inertias warn (by design)
+        assert GaitSpec.for_robot(load_robot("rabbit")) == GaitSpec(stride_m=0.4, period_s=0.8)
+    r2 = math.sqrt(2)
+    assert GaitSpec.for_robot(load_robot("table1_x2")) == GaitSpec(
+        stride_m=0.4, period_s=r2 * 0.6, impulse_weight=10 / r2, swing_height_m=0.08,
+        touchdown_speed_mps=r2 * 0.05)
 
 
 @pytest.fixture(scope="module")
@@ -115,14 +124,14 @@ def shipped_plans():
     out = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)        # RABBIT's inertias warn (by design)
-        for name, spec in SHIPPED.items():
+        for name in SHIPPED:
             params = load_params(shipped_robot_path(name))
             model = BipedModel(params)
-            out[name] = (params, model, Planner(model=model).plan(spec))
+            out[name] = (params, model, Planner(model=model).plan(GaitSpec.for_robot(params)))
     return out
 
 
-@pytest.mark.parametrize("name", list(SHIPPED))
+@pytest.mark.parametrize("name", SHIPPED)
 def test_every_shipped_robot_plans_within_its_margins(shipped_plans, name):
     params, model, plan = shipped_plans[name]
     assert plan.success, plan.message
@@ -147,3 +156,13 @@ def test_every_shipped_robot_walks_20_steps_without_ros(shipped_plans, name, fac
                   params=params)
     r = run_loop(plan, 20, plant=plant, model=model)
     assert r.steps == 20 and not r.fell, (name, factor, r.fall_reason)
+
+
+def test_biped_plan_robot_takes_the_robots_gait_unless_given(capsys):
+    from biped_controller.app.cli import main
+
+    assert main(["plan", "--robot", "rabbit"]) == 0
+    out = capsys.readouterr().out
+    assert "J = 1737.49 " in out, out                       # 0.4 m in 0.8 s (docs/robots.md)
+    assert main(["plan", "--robot", "rabbit", "--stride", "0.3"]) == 0
+    assert "J = 1737.49 " not in capsys.readouterr().out

@@ -38,6 +38,7 @@ CLI_CASES = [
     (["bench", "replay"], "bag"),
     (["bench", "replay", "--bag", "{tmp}/none", "--rate", "nan"], "rate"),
     (["demo", "--steps", "0"], "steps"),
+    (["demo", "--robot", "nobody"], "robot"),
     (["demo", "--steps", "99999999999999999999"], "steps"),
     (["demo", "--stride", "-1"], "stride_m"),
     (["demo", "--period", "0"], "period_s"),

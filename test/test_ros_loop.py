@@ -148,8 +148,9 @@ def test_demo_with_model_mismatch_walks_20_steps(domain, factors):
 
 @pytest.mark.slow
 def test_demo_walks_another_robot_20_steps_and_compiles_nothing(domain):
-    """`biped demo --robot rabbit --stride 0.4 --period 0.8`: the planner, controller and plant
-    nodes take the robot by name; the compiled functions serve it (the cache gains no file)."""
+    """`biped demo --robot rabbit` (its file's gait: 0.4 m in 0.8 s): the planner, controller
+    and plant nodes take the robot by name; the compiled functions serve it (the cache gains
+    no file)."""
     from biped_planner.compiled import cache_dir
 
     run_loop(plan_gait(), 1)                    # Table 1's functions compiled (or loaded)

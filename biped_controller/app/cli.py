@@ -59,13 +59,16 @@ def _cmd_model(args) -> int:
 
 
 # ----------------------------------------------------------------------------- plan
-def _spec_from_args(args):
+def _spec_from_args(args, robot):
+    """The request: ``robot``'s default gait, then what the command line gives."""
     from biped_planner.gait import GaitSpec
 
-    return GaitSpec(stride_m=args.stride, period_s=args.period, impulse_weight=args.impulse_weight,
-                    use_impulse=not args.no_impulse, modes=args.modes,
-                    swing_height_m=args.swing_height, touchdown_speed_mps=args.touchdown_speed,
-                    method=args.method, torso=args.torso)
+    given = {"stride_m": args.stride, "period_s": args.period,
+             "impulse_weight": args.impulse_weight, "swing_height_m": args.swing_height,
+             "touchdown_speed_mps": args.touchdown_speed}
+    return GaitSpec.for_robot(robot).replace(
+        **{k: v for k, v in given.items() if v is not None}, use_impulse=not args.no_impulse,
+        modes=args.modes, method=args.method, torso=args.torso)
 
 
 def _planner_from_args(args):
@@ -83,11 +86,11 @@ def _planner_from_args(args):
 def _cmd_plan(args) -> int:
     from biped_planner.fileio import check_output_file
 
-    spec = _spec_from_args(args)
     for field_name in ("json", "plot"):              # output files: checked before the work
         if getattr(args, field_name):
             check_output_file(field_name, getattr(args, field_name))
     planner = _planner_from_args(args)
+    spec = _spec_from_args(args, planner.model.params)
     spec = spec.validated(planner.model.params)   # bad input: exit 2 before any build
     plan = planner.plan(spec)
     sys.stdout.write(
@@ -121,21 +124,24 @@ def _add_robot_argument(p):
 
 
 def _add_gait_arguments(p):
-    """The request's fields (defaults: GaitSpec's) and the planner's options."""
+    """The request's fields (defaults: the robot file's default gait, else GaitSpec's) and
+    the planner's options."""
     d = GaitSpec()
-    p.add_argument("--stride", type=float, default=d.stride_m, metavar="M",
-                   help="step length, foothold to foothold (m)")
-    p.add_argument("--period", type=float, default=d.period_s, metavar="S",
-                   help="step period t_f (s)")
-    p.add_argument("--impulse-weight", type=float, default=d.impulse_weight, metavar="W",
-                   help="the paper's W (1/s)")
+    p.add_argument("--stride", type=float, metavar="M",
+                   help=f"step length, foothold to foothold (m; default: the robot's default "
+                        f"gait, else {d.stride_m})")
+    p.add_argument("--period", type=float, metavar="S",
+                   help=f"step period t_f (s; default: the robot's, else {d.period_s})")
+    p.add_argument("--impulse-weight", type=float, metavar="W",
+                   help=f"the paper's W (1/s; default: the robot's, else {d.impulse_weight})")
     p.add_argument("--modes", type=int, default=d.modes, metavar="N", help="Fourier modes N")
     p.add_argument("--no-impulse", action="store_true",
                    help="drop the odd sine terms (paper's Fig. 4)")
-    p.add_argument("--swing-height", type=float, default=d.swing_height_m, metavar="M",
-                   help="swing-foot apex (m)")
-    p.add_argument("--touchdown-speed", type=float, default=d.touchdown_speed_mps, metavar="M/S",
-                   help="downward swing-foot speed at heel strike (m/s)")
+    p.add_argument("--swing-height", type=float, metavar="M",
+                   help=f"swing-foot apex (m; default: the robot's, else {d.swing_height_m})")
+    p.add_argument("--touchdown-speed", type=float, metavar="M/S",
+                   help=f"downward swing-foot speed at heel strike (m/s; default: the "
+                        f"robot's, else {d.touchdown_speed_mps})")
     p.add_argument("--torso", default=d.torso, choices=TORSO_MODES,
                    help="exact or linear (the paper's Eq. 27)")
     p.add_argument("--method", default=d.method, choices=METHODS, help="the transcription")
@@ -217,13 +223,17 @@ def _cmd_demo(args) -> int:
     from biped_planner.model.params import load_robot
 
     factors = mass_factors_for(args.mass_scale, args.mass_seed)
-    cfg = DemoConfig(steps=args.steps, stride_m=args.stride, period_s=args.period,
+    robot = load_robot(args.robot)
+    gait = GaitSpec.for_robot(robot)                 # the robot's default gait, unless given
+    cfg = DemoConfig(steps=args.steps,
+                     stride_m=gait.stride_m if args.stride is None else args.stride,
+                     period_s=gait.period_s if args.period is None else args.period,
                      mass_factors=factors, push_ns=args.push, push_time_s=args.push_time,
                      mode=args.mode, replan_stride_m=args.replan_stride,
                      replan_at_step=args.replan_at_step, eigenvalue=not args.no_eigenvalue,
                      bag_dir=None if args.no_bag else (args.bag or ""),
                      domain_id=args.domain_id, robot=args.robot)
-    cfg.validated(load_robot(cfg.robot))             # bad input: exit 2 before anything starts
+    cfg.validated(robot)                             # bad input: exit 2 before anything starts
     if args.json:                                    # the results must not be lost at the end
         check_output_file("json", args.json)
     demo_environment()
@@ -348,8 +358,10 @@ def build_parser() -> argparse.ArgumentParser:
     d = DemoConfig
     _add_robot_argument(p)
     p.add_argument("--steps", type=int, default=d.steps)
-    p.add_argument("--stride", type=float, default=d.stride_m, metavar="M")
-    p.add_argument("--period", type=float, default=d.period_s, metavar="S")
+    p.add_argument("--stride", type=float, metavar="M",
+                   help=f"default: the robot's default gait, else {d.stride_m}")
+    p.add_argument("--period", type=float, metavar="S",
+                   help=f"default: the robot's default gait, else {d.period_s}")
     p.add_argument("--json", metavar="FILE")
     p.add_argument("--mass-scale", type=float, metavar="X",
                    help="scale every link's mass and inertia")

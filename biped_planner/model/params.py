@@ -62,6 +62,9 @@ class RobotParams:
     #: 1.0 for the nominal model. They are applied by :meth:`chain_links`.
     mass_factors: tuple[float, float, float, float, float] = (1.0,) * 5
     inertia_factors: tuple[float, float, float, float, float] = (1.0,) * 5
+    #: The robot file's default gait: ((GaitSpec field, value), ...) for the fields it gives
+    #: (:data:`DEFAULT_GAIT_KEYS`); the rest are GaitSpec's defaults.
+    default_gait: tuple = ()
 
     def link(self, kind: str) -> Link:
         """The nominal link of a kind (shank, thigh or torso)."""
@@ -121,6 +124,7 @@ class RobotParams:
             "actuators": {"r_over_kt2": dict(zip(ACTUATED_JOINTS, self.r_over_kt2, strict=True))},
             "limits": {"effort_nm": self.effort_limit_nm,
                        "velocity_radps": self.velocity_limit_radps},
+            **({"default_gait": dict(self.default_gait)} if self.default_gait else {}),
         }
 
 
@@ -204,9 +208,10 @@ def params_from_dict(tree: Mapping[str, Any]) -> RobotParams:
     act = _mapping(_mapping(tree, "actuators", "actuators"), "r_over_kt2", "actuators.r_over_kt2")
     r_over_kt2 = tuple(_number(act, j, f"actuators.r_over_kt2.{j}") for j in ACTUATED_JOINTS)
     limits = _mapping(tree, "limits", "limits")
-    unknown = set(tree) - {"gravity_mps2", "links", "actuators", "limits"}
+    unknown = set(tree) - {"gravity_mps2", "links", "actuators", "limits", "default_gait"}
     if unknown:
         raise ParamsError(f"{sorted(unknown)[0]}: unknown key")
+    gait = _default_gait(tree.get("default_gait", {}))
     return RobotParams(
         gravity_mps2=_number(tree, "gravity_mps2", "gravity_mps2"),
         shank=links["shank"],
@@ -215,7 +220,29 @@ def params_from_dict(tree: Mapping[str, Any]) -> RobotParams:
         r_over_kt2=r_over_kt2,  # type: ignore[arg-type]
         effort_limit_nm=_number(limits, "effort_nm", "limits.effort_nm"),
         velocity_limit_radps=_number(limits, "velocity_radps", "limits.velocity_radps"),
+        default_gait=gait,
     )
+
+
+#: What a robot file's ``default_gait`` may give (GaitSpec's fields, SI units in the names).
+DEFAULT_GAIT_KEYS = ("stride_m", "period_s", "impulse_weight", "swing_height_m",
+                     "touchdown_speed_mps")
+
+
+def _default_gait(tree) -> tuple:
+    if not isinstance(tree, Mapping):
+        raise ParamsError(f"default_gait: must be a mapping, got {type(tree).__name__}")
+    unknown = sorted(set(tree) - set(DEFAULT_GAIT_KEYS))
+    if unknown:
+        raise ParamsError(f"default_gait.{unknown[0]}: unknown key (a default gait has "
+                          f"{', '.join(DEFAULT_GAIT_KEYS)})")
+    out = []
+    for key in DEFAULT_GAIT_KEYS:
+        if key in tree:
+            bound = {"ge": 0} if key in ("impulse_weight", "touchdown_speed_mps") else {"gt": 0}
+            out.append((key, checks.number(f"default_gait.{key}", tree[key], error=ParamsError,
+                                           **bound)))
+    return tuple(out)
 
 
 def default_params_path() -> Path:

@@ -86,10 +86,10 @@ class PlannerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("planner", **kwargs)
-        defaults = GaitSpec()
+        params = load_robot(self.declare_parameter("robot", DEFAULT_ROBOT).value)
+        defaults = GaitSpec.for_robot(params)           # the robot file's default gait
         for f in SPEC_FIELDS:
             self.declare_parameter(f, getattr(defaults, f))
-        robot = self.declare_parameter("robot", DEFAULT_ROBOT).value
         options = PlannerOptions(
             nodes=self.declare_parameter("nodes", PlannerOptions.nodes).value).validated()
         self.trajectory_rate_hz = checks.number(
@@ -105,7 +105,6 @@ class PlannerNode(Node):
             self.declare_parameter("request_queue_depth", REQUEST_QUEUE_DEPTH).value, ge=1)
         plan_at_startup = checks.flag(
             "plan_at_startup", self.declare_parameter("plan_at_startup", True).value)
-        params = load_robot(robot)
         # the start-up gait: its fields are parameters of the same names
         self._startup = GaitSpec(**{f: self.get_parameter(f).value for f in SPEC_FIELDS},
                                  request_id="startup").validated(params)

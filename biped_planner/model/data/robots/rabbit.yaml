@@ -35,3 +35,8 @@ actuators:
 limits:
   effort_nm: 100.0
   velocity_radps: 20.0
+
+# OptimTraj's gait (the rest: GaitSpec's defaults)
+default_gait:
+  stride_m: 0.4
+  period_s: 0.8

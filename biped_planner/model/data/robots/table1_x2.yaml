@@ -30,3 +30,12 @@ actuators:
 limits:
   effort_nm: 640.0
   velocity_radps: 14.14213562373095
+
+# Table 1's default gait at twice the size: stride x2, period x sqrt(2), W x 1/sqrt(2), swing
+# height x2, touchdown speed x sqrt(2)
+default_gait:
+  stride_m: 0.4
+  period_s: 0.848528137423857
+  impulse_weight: 7.071067811865475
+  swing_height_m: 0.08
+  touchdown_speed_mps: 0.07071067811865477
