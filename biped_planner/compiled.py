@@ -28,6 +28,11 @@ def cache_dir() -> Path:
     return Path(root) / f"casadi-{ca.__version__}"
 
 
+def cached_functions() -> list[str]:
+    """The names of the compiled functions in the cache (sorted; empty without a cache)."""
+    return sorted(p.name for p in cache_dir().glob("*.so")) if cache_dir().exists() else []
+
+
 def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
 

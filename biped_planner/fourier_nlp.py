@@ -436,10 +436,11 @@ class FourierTranscription:
         out = self.eval_fn(x=x, p=p)
         return {k: np.asarray(v, float) for k, v in out.items()}
 
-    def violation(self, g, p) -> float:
-        """The largest constraint violation of g for the parameters p (0 when feasible)."""
+    def violation(self, g, p, bounds=None) -> float:
+        """The largest constraint violation of g for the parameters p (0 when feasible);
+        ``bounds``: :meth:`bounds` of p, when the caller has them."""
         g = np.asarray(g, float).ravel()
-        lbg, ubg = self.bounds(p)
+        lbg, ubg = bounds if bounds is not None else self.bounds(p)
         return float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
 
     def solve(self, x0, p, lam_x0=None, lam_g0=None) -> SolveOutcome:
@@ -503,7 +504,8 @@ class FourierTranscription:
                             iterations=int(stats.get("iter_count", -1)),
                             solver_status=str(stats.get("return_status", "unknown")),
                             solve_time_s=elapsed, stationarity=stationarity,
-                            constraint_violation=(self.violation(g, p) if np.all(np.isfinite(g))
+                            constraint_violation=(self.violation(g, p, (lbg, ubg))
+                                                  if np.all(np.isfinite(g))
                                                   else math.inf))
 
 

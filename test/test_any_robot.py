@@ -11,7 +11,7 @@ import pytest
 
 from biped_controller.app.closed_loop import run_loop
 from biped_controller.sim.plant import Plant, PlantConfig
-from biped_planner.compiled import cache_dir
+from biped_planner.compiled import cached_functions
 from biped_planner.gait import GaitSpec
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.params import Link, drawn_params, load_params
@@ -21,14 +21,10 @@ from biped_planner.planner import Planner
 SEED = 20261218
 
 
-def _cache_files():
-    return sorted(p.name for p in cache_dir().glob("*.so")) if cache_dir().exists() else []
-
-
 @pytest.mark.slow
 def test_a_robot_never_seen_before_compiles_nothing(plan):
     run_loop(plan, 1)                        # Table 1's solver, plant and controller step compiled
-    before = _cache_files()
+    before = cached_functions()
     params = drawn_params(SEED)
     print(f"robot drawn with seed {SEED}: {params}")
     model = BipedModel(params)
@@ -37,7 +33,7 @@ def test_a_robot_never_seen_before_compiles_nothing(plan):
     plant = Plant(PlantConfig(mass_factors=(1.1, 0.9, 1.05, 0.95, 1.0)), params=params)
     r = run_loop(new, 2, plant=plant, model=model)
     assert plant.compiled and r.sim_time_s > 0
-    assert _cache_files() == before          # not one new compiled function
+    assert cached_functions() == before          # not one new compiled function
 
 
 def test_the_plan_of_another_robot_is_that_robots_dynamics(planner):

@@ -151,15 +151,15 @@ def test_demo_walks_another_robot_20_steps_and_compiles_nothing(domain):
     """`biped demo --robot rabbit` (its file's gait: 0.4 m in 0.8 s): the planner, controller
     and plant nodes take the robot by name; the compiled functions serve it (the cache gains
     no file)."""
-    from biped_planner.compiled import cache_dir
+    from biped_planner.compiled import cached_functions
 
     run_loop(plan_gait(), 1)                    # Table 1's functions compiled (or loaded)
-    before = sorted(cache_dir().glob("*.so"))
+    before = cached_functions()
     r = run_demo(DemoConfig(robot="rabbit", steps=20, stride_m=0.4, period_s=0.8,
                             eigenvalue=False, bag_dir=None, domain_id=domain, probe_s=0),
                  **QUIET)
     assert r["steps_walked"] == 20 and not r["fell"], r["fall_reason"]
-    assert sorted(cache_dir().glob("*.so")) == before
+    assert cached_functions() == before
 
 
 @pytest.mark.slow

@@ -73,13 +73,11 @@ def _spec_from_args(args, robot):
 
 def _planner_from_args(args):
     from biped_planner.gait import PlannerOptions
-    from biped_planner.model.dynamics import BipedModel
-    from biped_planner.model.params import load_robot
     from biped_planner.planner import Planner
 
     options = PlannerOptions(nodes=args.nodes, verbose=args.verbose,
                              multi_start=args.multi_start).validated()
-    model = BipedModel(load_robot(args.robot))
+    model = _robot_model(args)
     return Planner(model, options, progress=lambda msg: sys.stderr.write(f"biped plan: {msg}\n"))
 
 
@@ -113,6 +111,14 @@ def _cmd_plan(args) -> int:
 
         sys.stdout.write(f"  wrote {plot_plan(plan, args.plot)}\n")
     return 0 if plan.success else 1
+
+
+def _robot_model(args):
+    """The model of ``--robot`` (ParamsError naming ``robot`` for a bad one)."""
+    from biped_planner.model.dynamics import BipedModel
+    from biped_planner.model.params import load_robot
+
+    return BipedModel(load_robot(args.robot))
 
 
 def _add_robot_argument(p):
@@ -155,12 +161,10 @@ def _add_gait_arguments(p):
 
 def _cmd_figures(args) -> int:
     from biped_planner.figures import DEFAULT_WEIGHTS, make_figures
-    from biped_planner.model.dynamics import BipedModel
-    from biped_planner.model.params import load_robot
     from biped_planner.planner import Planner
 
     weights = args.weights or DEFAULT_WEIGHTS
-    planner = Planner(BipedModel(load_robot(args.robot)))
+    planner = Planner(_robot_model(args))
     result = make_figures(args.out, planner=planner, weights=weights,
                           progress=lambda msg: sys.stdout.write(f"  {msg}\n"))
     for path in result["files"].values():
@@ -181,10 +185,7 @@ def _cmd_bench(args) -> int:
 
     if args.what == "planner":
         from biped_controller.app.bench.planner import bench_planner
-        from biped_planner.model.dynamics import BipedModel
-        from biped_planner.model.params import load_robot
-
-        bench_planner(repeats=args.repeats, out=say, model=BipedModel(load_robot(args.robot)))
+        bench_planner(repeats=args.repeats, out=say, model=_robot_model(args))
         return 0
     if args.what == "recorder":
         from biped_controller.app.bench.recorder import bench_recorder

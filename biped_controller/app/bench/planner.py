@@ -85,18 +85,15 @@ def _new_robot(spec: GaitSpec, out) -> dict:
     """The first plan of a robot never seen before (Table 1 with every link drawn within
     +-30 %), in this process after Table 1's: the compiled solver serves it (no new file in
     the compile cache)."""
-    from biped_planner.compiled import cache_dir
+    from biped_planner.compiled import cached_functions
     from biped_planner.model.dynamics import BipedModel
     from biped_planner.model.params import drawn_params
 
-    def files():
-        return set(cache_dir().glob("*.so")) if cache_dir().exists() else set()
-
-    before = files()
+    before = set(cached_functions())
     t0 = time.perf_counter()
     plan = Planner(model=BipedModel(drawn_params(NEW_ROBOT_SEED))).plan(spec)
     wall = time.perf_counter() - t0
-    added = len(files() - before)
+    added = len(set(cached_functions()) - before)
     out(f"a robot never seen before (Table 1, every link drawn within +-30 %, seed "
         f"{NEW_ROBOT_SEED}): first plan {1e3 * wall:.0f} ms (model and build "
         f"{1e3 * (wall - plan.solve_time_s):.0f} ms, solve {1e3 * plan.solve_time_s:.0f} ms, "
