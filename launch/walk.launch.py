@@ -37,7 +37,7 @@ from launch_ros.actions import Node
 from biped_controller.control.config import ControllerConfig
 from biped_controller.nodes.plant_node import PlantNodeSettings
 from biped_controller.nodes.recorder_node import RecorderSettings
-from biped_controller.sim.plant import PlantConfig
+from biped_controller.sim.config import PlantConfig
 from biped_planner.checks import ros_namespace
 from biped_planner.gait import GaitSpec
 from biped_planner.nodes.planner_node import PlannerNodeSettings

@@ -130,7 +130,9 @@ def simulate(plan, steps: int, plant_config=None, description=None, names=None, 
     from biped_controller.app.closed_loop import start_state
     from biped_controller.control.config import ControllerConfig
     from biped_controller.control.law import WalkingController
-    from biped_controller.sim.plant import Plant, PlantConfig
+    from biped_controller.sim import sensors
+    from biped_controller.sim.config import PlantConfig
+    from biped_controller.sim.exact_engine import ExactPlant
     from biped_planner.model.joints import (
         ACTUATED_JOINTS,
         PHYSICAL_JOINTS,
@@ -152,7 +154,7 @@ def simulate(plan, steps: int, plant_config=None, description=None, names=None, 
         return [float(x) for x in (signs * u6)[act]]
 
     model = plan.evaluator().model
-    plant = Plant(plant_config or PlantConfig())
+    plant = ExactPlant(plant_config or PlantConfig())
     ctl = WalkingController(model, plan, ControllerConfig.for_robot(model.params))
     q0, qd0 = start_state(plan)
     plant.reset(q0, qd0, "left")
@@ -164,7 +166,7 @@ def simulate(plan, steps: int, plant_config=None, description=None, names=None, 
     while True:
         st, ns = stamp(plant.t)
         recs.append(("/clock", "rosgraph_msgs/msg/Clock", Clock(clock=st), ns))
-        _, pos, vel, eff = plant.physical_joint_state()
+        _, pos, vel, eff = sensors.physical_joint_state(plant.sensor_state())
         js = JointState(name=names, position=(signs * pos).tolist(),
                         velocity=(signs * vel).tolist(), effort=(signs * eff).tolist())
         js.header.stamp = st
@@ -174,7 +176,7 @@ def simulate(plan, steps: int, plant_config=None, description=None, names=None, 
         pitch = float(plant.q[:3].sum())
         imu.orientation.w, imu.orientation.y = math.cos(pitch / 2), math.sin(pitch / 2)
         recs.append(("/biped/imu", "sensor_msgs/msg/Imu", imu, ns))
-        c = plant.contact_state()
+        c = sensors.contact_state(plant.sensor_state())
         cs = ContactState(stance_leg=plant.stance_leg, left_in_contact=c["left"],
                           right_in_contact=c["right"], step_index=plant.step_index,
                           ground_force=[float(x) for x in c["ground_force_n"]],
@@ -323,7 +325,7 @@ def test_efforts_from_walker_state_without_commands(run, report, tmp_path):
 
 
 def test_a_fall_is_reported(run, tmp_path):
-    from biped_controller.sim.plant import PlantConfig
+    from biped_controller.sim.config import PlantConfig
 
     plan = run[0]
     recs, plant = simulate(plan, STEPS, PlantConfig(push_impulse_ns=3.0, push_time_s=0.9))
@@ -447,7 +449,7 @@ def rabbit_walk():
     joint names, the left leg's joints about -y)."""
     import warnings
 
-    from biped_controller.sim.plant import PlantConfig
+    from biped_controller.sim.config import PlantConfig
     from biped_planner.gait import GaitSpec
     from biped_planner.model.dynamics import BipedModel
     from biped_planner.model.params import load_robot, load_urdf_robot

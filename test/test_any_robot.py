@@ -10,7 +10,8 @@ import pinocchio as pin
 import pytest
 
 from biped_controller.app.closed_loop import run_loop
-from biped_controller.sim.plant import Plant, PlantConfig
+from biped_controller.sim.config import PlantConfig
+from biped_controller.sim.exact_engine import ExactPlant
 from biped_planner.compiled import cached_functions
 from biped_planner.gait import GaitSpec
 from biped_planner.model.dynamics import BipedModel
@@ -30,7 +31,7 @@ def test_a_robot_never_seen_before_compiles_nothing(plan):
     model = BipedModel(params)
     new = Planner(model=model).plan(GaitSpec())
     assert new.success, new.message
-    plant = Plant(PlantConfig(mass_factors=(1.1, 0.9, 1.05, 0.95, 1.0)), params=params)
+    plant = ExactPlant(PlantConfig(mass_factors=(1.1, 0.9, 1.05, 0.95, 1.0)), params=params)
     r = run_loop(new, 2, plant=plant, model=model)
     assert plant.compiled and r.sim_time_s > 0
     assert cached_functions() == before          # not one new compiled function
@@ -206,7 +207,7 @@ def test_every_shipped_robot_walks_20_steps_without_ros(shipped_plans, name, fac
     from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
 
     params, model, plan = shipped_plans[name]
-    plant = Plant(PlantConfig(mass_factors=(factor,) * 5, inertia_factors=(factor,) * 5),
+    plant = ExactPlant(PlantConfig(mass_factors=(factor,) * 5, inertia_factors=(factor,) * 5),
                   params=params)
     adjuster = GaitAdjuster(plan.spec.stride_m, plan.spec.period_s,
                             AdjustConfig.for_robot(params))

@@ -5,7 +5,7 @@ import pytest
 from biped_controller.app.closed_loop import run_loop, step_map_eigenvalue
 from biped_controller.app.demo import mass_factors_for
 from biped_controller.control.config import ControllerConfig
-from biped_controller.sim.plant import PlantConfig
+from biped_controller.sim.config import PlantConfig
 from biped_planner.gait import GaitSpec
 
 

@@ -62,7 +62,7 @@ def test_every_launch_argument_is_described_with_the_settings_default(monkeypatc
     """--show-args prints a description for each argument (it said "no description given" for
     all 8); the defaults are the settings' own."""
     from biped_controller.control.config import ControllerConfig
-    from biped_controller.sim.plant import PlantConfig
+    from biped_controller.sim.config import PlantConfig
     from biped_planner.model.params import DEFAULT_ROBOT
 
     declared, _ = _launch(monkeypatch)

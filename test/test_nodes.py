@@ -8,6 +8,7 @@ import pytest
 from conftest import ros_env
 
 from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
+from biped_controller.sim import sensors
 from biped_planner.gait import GaitSpec
 
 
@@ -264,7 +265,7 @@ def test_a_urdf_robot_on_the_wire(ros):
     # times the URDF's signs
     assert ros.spin_until(lambda: states and states[-1].header.stamp == plant.state_stamp)
     assert all(list(m.name) == list(names) for m in states)
-    _, pos, vel, eff = plant.plant.physical_joint_state()
+    _, pos, vel, eff = sensors.physical_joint_state(plant.plant.sensor_state())
     for got, physical in ((states[-1].position, pos), (states[-1].velocity, vel),
                           (states[-1].effort, eff)):
         np.testing.assert_array_equal(np.array(got), signs * physical)

@@ -4,7 +4,9 @@ falls, model mismatch, impulse spreading, compiled code."""
 import numpy as np
 import pytest
 
-from biped_controller.sim.plant import Plant, PlantConfig
+from biped_controller.sim import sensors
+from biped_controller.sim.config import PlantConfig
+from biped_controller.sim.exact_engine import ExactPlant
 from biped_planner.model import default_model
 from biped_planner.model.dynamics import ABS_FROM_REL
 from biped_planner.model.dynamics import RELABEL as RELABEL_M
@@ -16,7 +18,7 @@ PERIOD = 1e-3
 
 @pytest.fixture(scope="module")
 def plant():
-    return Plant()
+    return ExactPlant()
 
 
 def _rk4(model, q, qd, u, duration, h=H):
@@ -133,7 +135,7 @@ def test_heel_strike_is_located_and_applies_the_impact_map(plant):
     assert plant.stance_foot_x == pytest.approx(foot[0], abs=1e-12)
     np.testing.assert_allclose(chain_to_physical(ev.q_minus, "left")[:5],
                                chain_to_physical(ev.q_plus, "right")[:5], atol=1e-12)
-    names, pos, vel, eff = plant.physical_joint_state()
+    names, pos, vel, eff = sensors.physical_joint_state(plant.sensor_state())
     np.testing.assert_allclose(pos, chain_to_physical(plant.q, "right"))
 
 
@@ -187,7 +189,7 @@ def test_torques_saturate_at_the_effort_limit(plant):
     u = np.array([1e3, -1e3, 1e3, -1e3])
     plant.advance(u, None, 2.5e-4)
     np.testing.assert_allclose(plant.u_applied, [lim, -lim, lim, -lim])
-    _, _, _, eff = plant.physical_joint_state()
+    _, _, _, eff = sensors.physical_joint_state(plant.sensor_state())
     assert np.max(np.abs(eff)) == pytest.approx(lim)
     q_ref, qd_ref = _rk4(m, q0, qd0, np.array([lim, -lim, lim, -lim]), 2.5e-4)
     np.testing.assert_allclose(plant.qd, qd_ref, atol=1e-12)
@@ -197,7 +199,7 @@ def test_torques_saturate_at_the_effort_limit(plant):
 
 def test_push_momentum_balance():
     P = 1.5
-    plant = Plant(PlantConfig(push_impulse_ns=P, push_time_s=5e-4))
+    plant = ExactPlant(PlantConfig(push_impulse_ns=P, push_time_s=5e-4))
     m = plant.model
     q0, qd0 = _swing_state()
     plant.reset(q0, qd0)
@@ -235,7 +237,8 @@ def _torso_com(m, q):
 def test_fall_from_a_crouch_names_the_reason(plant):
     q = _from_pitches([0.2, -0.5, 0.0, 0.6, 0.2])       # knees bent, swing foot behind
     plant.reset(q, np.zeros(5))
-    assert plant.points()["hip"][1] > plant.fall_thresholds["hip_min_height_m"]
+    hip = sensors.points(plant.sensor_state())["hip"]
+    assert hip[1] > plant.fall_thresholds["hip_min_height_m"]
     events = []
     for _ in range(2000):
         events = plant.advance(np.zeros(4), None, PERIOD)
@@ -243,7 +246,7 @@ def test_fall_from_a_crouch_names_the_reason(plant):
             break
     assert plant.fallen and plant.fall_reason == "hip too low", plant.fall_reason
     # detected at the first substep past the threshold, not later: measured 3.6e-6 m below it
-    hip_z = plant.points()["hip"][1]
+    hip_z = sensors.points(plant.sensor_state())["hip"][1]
     threshold = plant.fall_thresholds["hip_min_height_m"]
     assert threshold - 1.1e-5 < hip_z < threshold, hip_z
     assert events[-1].kind == "fall" and events[-1].reason == plant.fall_reason
@@ -253,7 +256,7 @@ def test_fall_from_a_crouch_names_the_reason(plant):
 
 
 def test_huge_backward_push_is_a_named_fall():
-    plant = Plant(PlantConfig(push_impulse_ns=-60.0, push_time_s=0.0))
+    plant = ExactPlant(PlantConfig(push_impulse_ns=-60.0, push_time_s=0.0))
     q0, qd0 = _swing_state()
     plant.reset(q0, qd0)
     for _ in range(1000):
@@ -267,7 +270,7 @@ def test_huge_backward_push_is_a_named_fall():
 
 
 def test_small_forward_push_is_not_a_fall():
-    plant = Plant(PlantConfig(push_impulse_ns=0.5, push_time_s=0.0))
+    plant = ExactPlant(PlantConfig(push_impulse_ns=0.5, push_time_s=0.0))
     q0, qd0 = _swing_state()
     plant.reset(q0, qd0)
     plant.advance(np.zeros(4), None, 5 * PERIOD)
@@ -286,22 +289,23 @@ def test_stance_foot_lifting_is_detected(plant):
 
 def test_mismatch_factors_scale_the_plant_not_the_nominal_model():
     nominal = default_model()
-    plant = Plant(PlantConfig(mass_factors=(1.1,) * 5, inertia_factors=(1.1,) * 5, compile=False))
+    plant = ExactPlant(PlantConfig(mass_factors=(1.1,) * 5, inertia_factors=(1.1,) * 5,
+                                   compile=False))
     assert plant.model.total_mass == pytest.approx(13.2)
     assert nominal.total_mass == pytest.approx(12.0)
     q = np.array([0.1, -0.3, 0.2, -0.4, 0.5])
     np.testing.assert_allclose(np.asarray(plant.model.mass_matrix(q)),
                                1.1 * np.asarray(nominal.mass_matrix(q)), rtol=1e-12)
-    torso_only = Plant(PlantConfig(mass_factors=(1, 1, 2.0, 1, 1), compile=False))
+    torso_only = ExactPlant(PlantConfig(mass_factors=(1, 1, 2.0, 1, 1), compile=False))
     np.testing.assert_allclose(torso_only.model.masses, nominal.masses * [1, 1, 2, 1, 1])
     assert torso_only.model.total_mass == pytest.approx(17.0)
     with pytest.raises(ValueError, match="mass_factors"):
-        Plant(PlantConfig(mass_factors=(1.0, 1.0, -1.0, 1.0, 1.0)))
+        ExactPlant(PlantConfig(mass_factors=(1.0, 1.0, -1.0, 1.0, 1.0)))
 
 
 def test_spread_impulses_are_passive_at_the_strike_then_torque_pulses():
     T = 3e-3
-    plant = Plant(PlantConfig(impulse_spread_s=T, stop_at_heel_strike=False))
+    plant = ExactPlant(PlantConfig(impulse_spread_s=T, stop_at_heel_strike=False))
     m = plant.model
     q0, qd0 = _prestrike_state(m)
     du = np.array([0.3, -0.2, 0.05, 0.1])
@@ -334,12 +338,12 @@ def test_spread_impulses_are_passive_at_the_strike_then_torque_pulses():
 
 
 def test_sensors():
-    plant = Plant()
+    plant = ExactPlant()
     m = plant.model
     q0, qd0 = _swing_state()
     plant.reset(q0, qd0, stance_leg="right")
     plant.advance(np.array([0.5, -0.5, 1.0, 0.2]), None, PERIOD)
-    imu = plant.imu()
+    imu = sensors.imu(plant.sensor_state())
     assert imu["pitch_rad"] == pytest.approx(plant.q[:3].sum())
     assert imu["pitch_rate_radps"] == pytest.approx(plant.qd[:3].sum())
     # torso CoM acceleration by finite differences of its velocity J(q) qd along the motion
@@ -357,13 +361,13 @@ def test_sensors():
     axis = np.array([np.sin(imu["pitch_rad"]), np.cos(imu["pitch_rad"])])
     assert (f_b[1] == pytest.approx(f_w @ axis)
             and np.linalg.norm(f_b) == pytest.approx(np.linalg.norm(f_w)))
-    c = plant.contact_state()
+    c = sensors.contact_state(plant.sensor_state())
     assert c["right"] and not c["left"] and c["ground_force_n"][1] > 0
     np.testing.assert_allclose(c["ground_force_n"], plant.ground_force, atol=1e-9)
-    pts = plant.points()
+    pts = sensors.points(plant.sensor_state())
     assert set(pts) == {"stance_foot", "stance_knee", "hip", "head", "swing_knee", "swing_foot"}
     np.testing.assert_allclose(pts["stance_foot"], [0.0, 0.0])
-    names, pos, vel, eff = plant.physical_joint_state()
+    names, pos, vel, eff = sensors.physical_joint_state(plant.sensor_state())
     assert names[0] == "left_hip" and len(pos) == len(vel) == len(eff) == 6
     np.testing.assert_allclose(pos, chain_to_physical(plant.q, "right"))
     np.testing.assert_allclose(vel, chain_to_physical(plant.qd, "right"))
@@ -374,7 +378,7 @@ def test_compiled_plant_agrees_with_the_casadi_virtual_machine(plant):
     """The C the plant compiles is the same function: 200 control periods with torques, both ways.
     (Its speed is a benchmark claim: ``biped bench loop``.)"""
     q0, qd0 = _swing_state()
-    interpreted = Plant(PlantConfig(compile=False))
+    interpreted = ExactPlant(PlantConfig(compile=False))
     u = np.array([1.5, -2.0, 0.8, 0.4])
     for p in (plant, interpreted):
         p.reset(q0, qd0)

@@ -7,7 +7,8 @@ import pytest
 
 from biped_controller.control.config import ControllerConfig
 from biped_controller.control.gait_adjust import AdjustConfig
-from biped_controller.sim.plant import Plant, PlantConfig
+from biped_controller.sim.config import PlantConfig
+from biped_controller.sim.exact_engine import ExactPlant
 from biped_planner.gait import GaitSpec
 from biped_planner.model import scales
 from biped_planner.model.params import load_robot
@@ -57,9 +58,9 @@ def test_every_default_with_a_unit_is_carried_to_the_robot(cls):
 
 
 def test_the_plants_fall_thresholds_are_in_the_robots_units():
-    table1 = Plant(PlantConfig(compile=False)).fall_thresholds
+    table1 = ExactPlant(PlantConfig(compile=False)).fall_thresholds
     assert table1 == {"hip_min_height_m": 0.2, "head_min_height_m": 0.05,
                       "knee_min_height_m": 0.0, "max_joint_rate_radps": 100.0}
-    x2 = Plant(PlantConfig(robot="table1_x2", compile=False)).fall_thresholds
+    x2 = ExactPlant(PlantConfig(robot="table1_x2", compile=False)).fall_thresholds
     assert x2["hip_min_height_m"] == pytest.approx(0.4, rel=1e-12)
     assert x2["max_joint_rate_radps"] == pytest.approx(100.0 / math.sqrt(2), rel=1e-12)

@@ -14,7 +14,9 @@ import numpy as np
 from biped_controller.control.config import CONTROL_PERIOD_S, ControllerConfig
 from biped_controller.control.gait_adjust import GaitAdjuster
 from biped_controller.control.law import WalkingController
-from biped_controller.sim.plant import Plant, PlantConfig
+from biped_controller.sim.config import PlantConfig
+from biped_controller.sim.engines import make_plant
+from biped_controller.sim.protocol import PlantEngine
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.plan import Plan
 from biped_planner.stats import RunningRms
@@ -50,7 +52,7 @@ def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
              controller_config: ControllerConfig | None = None, model: BipedModel | None = None,
              control_period_s: float = CONTROL_PERIOD_S, q0=None, qd0=None,
              max_time_s: float | None = None,
-             plant: Plant | None = None, new_plan: tuple[int, Plan] | None = None,
+             plant: PlantEngine | None = None, new_plan: tuple[int, Plan] | None = None,
              adjuster: GaitAdjuster | None = None,
              replan: Callable[[Plan, float, float], Plan] | None = None) -> LoopResult:
     """Walk ``steps`` steps (or until a fall / max_time_s) from the plan's start (or q0, qd0).
@@ -63,8 +65,8 @@ def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
     planner's answer arrives during the step: the same boundary when it solves within a step)."""
     model = model or plan.evaluator().model
     # the default plant is the plan's robot (the controller's model), nominal
-    plant = plant or Plant(plant_config or PlantConfig(),
-                           params=None if plant_config else model.params)
+    plant = plant or make_plant(plant_config or PlantConfig(),
+                                params=None if plant_config else model.params)
     ctl = WalkingController(model, plan, controller_config)
     if q0 is None:
         q0, qd0 = start_state(plan)
@@ -116,7 +118,7 @@ def step_map_eigenvalue(plan: Plan, controller_config: ControllerConfig | None =
     state directions, the loop closed every ``control_period_s`` (s). Returns
     (|lambda|_max, eigenvalues).
     """
-    plant = Plant(plant_config or PlantConfig())
+    plant = make_plant(plant_config or PlantConfig())
     settle = run_loop(plan, warmup_steps, controller_config=controller_config, plant=plant,
                       control_period_s=control_period_s)
     if settle.fell or not settle.post_impact_states:

@@ -195,7 +195,7 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         from biped_controller.app.closed_loop import step_map_eigenvalue
 
         try:
-            from biped_controller.sim.plant import PlantConfig
+            from biped_controller.sim.config import PlantConfig
 
             lam, _ = step_map_eigenvalue(plan, plant_config=PlantConfig(robot=cfg.robot),
                                          control_period_s=result["control_period_s"])

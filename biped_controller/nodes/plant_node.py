@@ -1,5 +1,5 @@
 """plant_node: the simulated robot, a thin ROS shell around
-:class:`biped_controller.sim.plant.Plant`.
+:mod:`biped_controller.sim` (an engine behind the plant protocol: ``engine`` exact | mujoco).
 
 Topics
   pub  /clock                 rosgraph_msgs/Clock        sim time, every control period
@@ -63,8 +63,10 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from biped_controller.control.config import CONTROL_PERIOD_S
+from biped_controller.sim import sensors
+from biped_controller.sim.config import PlantConfig
+from biped_controller.sim.engines import make_plant
 from biped_controller.sim.pacing import PACES, PaceSchedule
-from biped_controller.sim.plant import Plant, PlantConfig
 from biped_planner.checks import FieldError
 from biped_planner.fileio import write_text_atomic
 from biped_planner.model.joints import actuated_to_chain
@@ -205,7 +207,7 @@ class PlantNode(Node):
         #: the robot as the graph sees it: its /robot_description and its joints on the wire
         self.description = RobotDescription.of(self.config.robot)
         self.joints = self.description.joints
-        self.plant = Plant(self.config, params=self.description.params)
+        self.plant = make_plant(self.config, params=self.description.params)
         self.started = False
         self.messages_sent = collections.Counter()         # per topic, what this node sent
         self.pub_clock = counted_publisher(self, self.messages_sent, Clock, "/clock", STREAM)
@@ -365,7 +367,8 @@ class PlantNode(Node):
 
     @property
     def events(self):
-        """The plant's latest events (bounded: :data:`~biped_controller.sim.plant.EVENTS_KEPT`)."""
+        """The plant's latest events (bounded:
+        :data:`~biped_controller.sim.protocol.EVENTS_KEPT`)."""
         return self.plant.events
 
     @property
@@ -385,8 +388,9 @@ class PlantNode(Node):
         m = self._msg
         m.clock.clock = stamp
         self.pub_clock.publish(m.clock)
-        _, pos, vel, eff = p.physical_joint_state()
-        self.delay.append((pos.copy(), vel.copy(), eff.copy(), self._contact_values()))
+        sensed = p.sensor_state()
+        _, pos, vel, eff = sensors.physical_joint_state(sensed)
+        self.delay.append((pos.copy(), vel.copy(), eff.copy(), self._contact_values(sensed)))
         d_pos, d_vel, d_eff, contact = self.delay[0]
         if self.noise[0] > 0 or self.noise[1] > 0:
             d_pos = d_pos + self.rng.normal(0.0, self.noise[0], 6)
@@ -405,7 +409,7 @@ class PlantNode(Node):
             self._next_observer_s = ((math.floor(p.t / self.observer_period_s + 1e-9) + 1)
                                      * self.observer_period_s)
         self.pub_contact.publish(c)
-        imu, mi = p.imu(), m.imu
+        imu, mi = sensors.imu(sensed), m.imu
         mi.header.stamp = stamp
         half = 0.5 * imu["pitch_rad"]
         mi.orientation.w, mi.orientation.y = math.cos(half), math.sin(half)
@@ -415,10 +419,10 @@ class PlantNode(Node):
         self.pub_imu.publish(mi)
         self.pub_js.publish(js)
 
-    def _contact_values(self) -> tuple:
+    def _contact_values(self, sensed) -> tuple:
         """The ContactState fields of the current state (stance_leg ... fall_reason)."""
         p = self.plant
-        c = p.contact_state()
+        c = sensors.contact_state(sensed)
         return (p.stance_leg, bool(c["left"]), bool(c["right"]), int(p.step_index),
                 _f64(c["ground_force_n"]), float(p.stance_foot_x), bool(p.fallen),
                 p.fall_reason)

@@ -24,7 +24,8 @@ import time
 PARTS = (
     ("biped_controller.nodes.plant_node", "PlantNode", "_on_command",
      "plant: command callback (all below)"),
-    ("biped_controller.sim.plant", "Plant", "advance", "plant: integration (Plant.advance)"),
+    ("biped_controller.sim.exact_engine", "ExactPlant", "advance",
+     "plant: integration (ExactPlant.advance)"),
     ("biped_controller.nodes.plant_node", "PlantNode", "publish_state",
      "plant: publish the state (5 messages)"),
     ("biped_controller.nodes.controller_node", "ControllerNode", "_on_plant_state",

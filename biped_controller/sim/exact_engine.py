@@ -1,6 +1,7 @@
-"""The simulated robot ("plant"): the true five-link biped, integrated with RK4, with heel
-strikes, a push, contact checks and fall detection. Pure Python (numpy + the project's CasADi
-model); a thin ROS node wraps it.
+"""The exact plant: the true five-link biped as the paper models it (the project's own rigid
+hybrid model), integrated with RK4, with heel strikes (the impact map), a push, contact checks
+and fall detection, behind the plant protocol (:mod:`.protocol`). Pure Python (numpy + the
+project's CasADi model); a thin ROS node wraps it.
 
 One-model rule: no dynamics is written here. The plant only calls the functions of
 :class:`biped_planner.model.dynamics.BipedModel` (``rk4_step``, ``forward_dynamics``,
@@ -28,7 +29,6 @@ from __future__ import annotations
 import collections
 import functools
 import math
-from dataclasses import dataclass
 from typing import Optional
 
 import casadi as ca
@@ -38,26 +38,18 @@ from biped_planner import checks
 from biped_planner.compiled import BufferedFunction
 from biped_planner.model.dynamics import (
     N_ROBOT,
-    POINT_NAMES,
     RELABEL,
     BipedModel,
     generic_functions,
 )
-from biped_planner.model.joints import (
-    PHYSICAL_JOINTS,
-    chain_effort_to_physical,
-    chain_to_physical,
-    other_leg,
-)
-from biped_planner.model.params import DEFAULT_ROBOT, RobotParams, load_robot
-from biped_planner.settings import check_fields, setting
+from biped_planner.model.joints import other_leg
+from biped_planner.model.params import RobotParams, load_robot
 
-__all__ = ["PlantConfig", "Plant", "PlantEvent", "FALL_REASONS"]
+from .config import PlantConfig
+from .falls import fall_reason, fall_thresholds
+from .protocol import EVENTS_KEPT, PlantEvent, SensorState
 
-#: Every reason string a fall can carry.
-FALL_REASONS = ("hip too low", "torso on the ground", "knee on the ground", "stance foot lifting",
-                "stance foot slipping", "slip at heel strike",
-                "trailing foot pushed into the ground", "slip at push", "solver divergence")
+__all__ = ["ExactPlant"]
 
 # Inputs of the fused functions (block, probe, sensors): state and torques first; then the
 # block's substep lengths and parameters, the probe's one step length.
@@ -68,115 +60,6 @@ _IN_DT = 14
 _Q, _QD = slice(0, 5), slice(5, 10)
 _SWX, _SWZ, _SWVZ, _FX, _FZ, _HIPZ, _SKNZ, _WKNZ, _HEADZ, _FLAG, _CUM, _CHK = range(10, 22)
 _NPAR = 5      # mu, then the fall thresholds in SI (Plant.fall_thresholds)
-
-
-@dataclass
-class PlantConfig:
-    """Every parameter of the plant (SI units in the names)."""
-
-    internal_step_s: float = setting(
-        2.5e-4, "RK4 substep (s); the last substep of an advance is shortened to hit its "
-                "duration", gt=0)
-    mu: float = setting(0.8, "Coulomb friction coefficient of the ground (stance foot and "
-                             "heel strike)", gt=0)
-    #: Model mismatch: factors on each chain link's mass / inertia (paper's links 1..5).
-    mass_factors: tuple = setting((1.0,) * 5, "model mismatch: factor on each chain link's "
-                                              "mass (the paper's links 1-5)", gt=0, length=5)
-    inertia_factors: tuple = setting((1.0,) * 5, "model mismatch: factor on each chain link's "
-                                                 "inertia", gt=0, length=5)
-    push_impulse_ns: float = setting(0.0, "horizontal impulse on the torso CoM (N s, +x "
-                                          "forward) at push_time_s")
-    push_time_s: float = setting(-1.0, "sim time of the push (s); < 0: no push")
-    #: The push's friction-cone check uses the impulsive base reaction of the pinned chain plus
-    #: the stance ground force at the push times this window (s); 0: the purely impulsive
-    #: check. Note: the impulsive reaction is linear in P, so with 0 the verdict does not
-    #: depend on the push's size, only on its sign and the configuration; its normal part is
-    #: small (a few % of |P|) and negative for a backward push in most configurations.
-    push_contact_window_s: float = setting(
-        0.05, "the push's friction check: the stance force over this window (s) plus the "
-              "impulsive reaction; 0: impulsive only", ge=0)
-    #: 0: the commanded joint impulses du act inside the impact map (ideal impulsive motors).
-    #: > 0: the impact is passive, and du is delivered afterwards as torque pulses du/T during
-    #: T = impulse_spread_s seconds, added to the commanded torques and capped by the effort
-    #: limit ("what finite motors do").
-    impulse_spread_s: float = setting(
-        0.0, "0: joint impulses act inside the impact map; > 0: delivered afterwards as "
-             "torque pulses over this long (s), capped by the effort limit", ge=0)
-    #: Fall thresholds in the robot's leg lengths (Table 1: 0.2, 0.05 and 0 m).
-    hip_min_height_legs: float = setting(0.5, "fall: hip below this height, in leg lengths")
-    head_min_height_legs: float = setting(0.125, "fall: torso tip below this height, in leg "
-                                                 "lengths")
-    knee_min_height_legs: float = setting(0.0, "fall: a knee below this height, in leg "
-                                               "lengths")
-    max_joint_rate_limits: float = setting(
-        5.0, "divergence: any |qd| above this many joint speed limits (or a non-finite "
-             "state)", gt=0)
-    guard_tolerance_m: float = setting(1e-10, "heel strike located to |z_swing| below this (m)",
-                                       gt=0)
-    guard_max_iterations: int = setting(100, "heel strike location: iterations at most", ge=1)
-    strike_min_ahead_m: float = setting(0.0, "the swing foot strikes only this far ahead of "
-                                             "the stance foot (m)")
-    #: End the control period at a heel strike, so that the controller answers the post-impact
-    #: state at once. False: the period runs on with the pre-impact torques, relabelled, on the
-    #: same motors (measured: with the default plan those torques leave ~1.5 N of normal force
-    #: just after the strike, and the robot slips within 5 steps).
-    stop_at_heel_strike: bool = setting(True, "end the control period at a heel strike, so "
-                                              "that the controller answers it at once")
-    trailing_foot_tolerance_mps: float = setting(
-        1e-6, "after an impact the trailing foot's vertical velocity must be >= -this (m/s)",
-        gt=0)
-    block_substeps: int = setting(4, "substeps per fused CasADi call (4: one 1 ms control "
-                                     "period at the default substep)", ge=1)
-    compile: bool = setting(True, "compile the fused functions to C (disk-cached; else the "
-                                  "CasADi VM)")
-    robot: str = setting(DEFAULT_ROBOT, "the true robot, before the mismatch factors: a "
-                                        "shipped robot's name, a robot YAML or a URDF")
-
-    def __post_init__(self):
-        self.mass_factors = tuple(self.mass_factors)
-        self.inertia_factors = tuple(self.inertia_factors)
-        check_fields(self)
-        self.mass_factors = tuple(float(x) for x in self.mass_factors)
-        self.inertia_factors = tuple(float(x) for x in self.inertia_factors)
-
-
-#: How many of its latest events a Plant keeps in ``events`` (a heel strike's is ~1.5 kB with
-#: its states: a walk of any length holds at most ~1.5 MB of them).
-EVENTS_KEPT = 1000
-
-
-@dataclass
-class PlantEvent:
-    """Something that happened inside advance().
-
-    kind: ``"heel_strike"``, ``"push"`` or ``"fall"``. For a heel strike, ``stance_leg`` and
-    ``step_index`` are the new ones, ``q_minus``/``qd_minus`` the located pre-impact state
-    (old labels), ``q_plus``/``qd_plus`` the relabelled post-impact state, ``joint_impulse_nms``
-    the joint impulses applied inside the impact map (old labels; zeros when spread), and
-    ``pulse_torque_nm`` the torque pulse (new labels) delivered for ``pulse_duration_s``
-    afterwards when impulse_spread_s > 0. ``ground_impulse_ns`` is the impulse of the ground
-    on the (new) stance foot [x, z]; for a push, the base reaction impulse of the pinned chain
-    (and q/qd minus/plus the state just before/after the push's velocity jump).
-    """
-
-    kind: str
-    time_s: float
-    step_index: int
-    stance_leg: str
-    reason: str = ""
-    ground_impulse_ns: Optional[np.ndarray] = None
-    trailing_foot_velocity_mps: Optional[np.ndarray] = None
-    joint_impulse_nms: Optional[np.ndarray] = None
-    commanded_joint_impulse_nms: Optional[np.ndarray] = None
-    pulse_torque_nm: Optional[np.ndarray] = None
-    pulse_duration_s: float = 0.0
-    q_minus: Optional[np.ndarray] = None
-    qd_minus: Optional[np.ndarray] = None
-    q_plus: Optional[np.ndarray] = None
-    qd_plus: Optional[np.ndarray] = None
-    swing_foot_height_m: float = float("nan")
-    push_impulse_ns: float = 0.0
-    trailing_impulse_ns: Optional[np.ndarray] = None      # double impact: on the old stance foot
 
 
 # ------------------------------------------------------------------------- fused functions
@@ -281,8 +164,9 @@ def _col(y) -> np.ndarray:
     return np.asarray(y, dtype=float).reshape(-1)
 
 
-class Plant:
-    """The simulated biped. State: chain coordinates ``q``, ``qd`` of the current stance leg."""
+class ExactPlant:
+    """The simulated biped, exact engine. State: chain coordinates ``q``, ``qd`` of the current
+    stance leg."""
 
     def __init__(self, config: PlantConfig | None = None, params: RobotParams | None = None):
         self.config = config if config is not None else PlantConfig()
@@ -294,13 +178,8 @@ class Plant:
         n = int(cfg.block_substeps)
         self._n = n
         self._block_sx, self._probe_sx, self._sensors_sx = _plant_functions(n)
-        leg = base.leg_length_m
         #: The fall thresholds in SI for this robot: hip, head, knee heights (m), joint rate.
-        self.fall_thresholds = {
-            "hip_min_height_m": cfg.hip_min_height_legs * leg,
-            "head_min_height_m": cfg.head_min_height_legs * leg,
-            "knee_min_height_m": cfg.knee_min_height_legs * leg,
-            "max_joint_rate_radps": cfg.max_joint_rate_limits * base.velocity_limit_radps}
+        self.fall_thresholds = fall_thresholds(cfg, base)
         self._par = np.array([cfg.mu, *self.fall_thresholds.values()])
         self._use(self._block_sx, self._probe_sx, self._sensors_sx)
         self._compiled = None if cfg.compile else False
@@ -470,20 +349,13 @@ class Plant:
         return (self._force_relabel @ np.concatenate([[0.0], np.asarray(u_old, float)]))[1:]
 
     def _fall_reason(self, col: np.ndarray) -> str:
-        cfg, low = self.config, self.fall_thresholds
-        if not np.isfinite(col).all() or np.any(np.abs(col[_QD]) > low["max_joint_rate_radps"]):
+        """The reason of a flagged substep's column (a flag without a readable one: solver
+        divergence)."""
+        if not np.isfinite(col).all():
             return "solver divergence"
-        if col[_FZ] <= 0:
-            return "stance foot lifting"
-        if abs(col[_FX]) > cfg.mu * col[_FZ]:
-            return "stance foot slipping"
-        if col[_HIPZ] < low["hip_min_height_m"]:
-            return "hip too low"
-        if col[_HEADZ] < low["head_min_height_m"]:
-            return "torso on the ground"
-        if min(col[_SKNZ], col[_WKNZ]) < low["knee_min_height_m"]:
-            return "knee on the ground"
-        return "solver divergence"          # a flag without a readable reason
+        return fall_reason(self.fall_thresholds, col[_QD], col[_HIPZ], col[_HEADZ],
+                           (col[_SKNZ], col[_WKNZ]), force=col[_FX:_FZ + 1],
+                           mu=self.config.mu) or "solver divergence"
 
     def _fall(self, reason: str, **extra) -> PlantEvent:
         self.fallen = True
@@ -610,47 +482,20 @@ class Plant:
                               "points": v[9:21].reshape(6, 2).T, "swing_vel": v[21:23]}
         return self._sensor_cache
 
-    def points(self, world: bool = True) -> dict:
-        """Named points (x, z) of the chain; in the world frame (stance foot at stance_foot_x)
-        or, with world=False, relative to the stance foot."""
-        P = np.asarray(self.model.points(self.q), dtype=float)     # 2 x 6
-        off = np.array([self.stance_foot_x if world else 0.0, 0.0])
-        return {name: P[:, i] + off for i, name in enumerate(POINT_NAMES)}
-
-    def physical_joint_state(self):
-        """(names, positions, velocities, efforts) of the six physical joints (PHYSICAL_JOINTS
-        order) for the current stance leg; efforts are the applied (saturated) torques."""
-        pos = chain_to_physical(self.q, self.stance_leg)
-        vel = chain_to_physical(self.qd, self.stance_leg)
-        eff = chain_effort_to_physical(np.concatenate([[0.0], self.u_applied]), self.stance_leg)
-        return list(PHYSICAL_JOINTS), pos, vel, eff
-
-    def imu(self) -> dict:
-        """Torso pitch phi3 = q1+q2+q3 (rad about +y, positive = leaning forward), its rate, and
-        the torso CoM's linear acceleration in world x/z (from qdd with the applied torques);
-        ``specific_force_mps2`` = acceleration - gravity, what an accelerometer reads (world x/z),
-        ``specific_force_torso_mps2`` the same in the torso frame (rotated by the pitch)."""
-        s = self._sensor_values(self.u_applied)
-        acc = s["torso_acc"]
-        pitch = float(self.q[:3].sum())
-        f = acc + np.array([0.0, self.model.gravity])
-        c, sn = math.cos(pitch), math.sin(pitch)
-        return {"pitch_rad": pitch, "pitch_rate_radps": float(self.qd[:3].sum()),
-                "linear_acceleration_mps2": acc, "specific_force_mps2": f,
-                # the same specific force in the torso frame (x forward, z along the torso)
-                "specific_force_torso_mps2": np.array([c * f[0] - sn * f[1], sn * f[0] + c * f[1]])}
-
-    def contact_state(self) -> dict:
-        """Stance/swing contact flags, the stance ground force and the swing foot's height."""
+    def sensor_state(self) -> SensorState:
+        """The sensors' inputs at the current state (the pinned model's ground force; the
+        swing foot is never in contact: a strike relabels at once)."""
         s = self._sensor_values(self.u_applied)
         F = s["force"]
-        # single support only: the swing foot is never in contact (a strike relabels at once)
-        legs = {self.stance_leg: bool(F[1] > 0), other_leg(self.stance_leg): False}
-        return {"stance_leg": self.stance_leg, "left": legs["left"], "right": legs["right"],
-                "ground_force_n": F,
-                "friction_ratio": float(abs(F[0]) / F[1]) if F[1] > 0 else math.inf,
-                "swing_foot_height_m": float(s["points"][1, 5]),
-                "swing_foot_velocity_mps": s["swing_vel"]}
+        return SensorState(t_s=self.t, stance_leg=self.stance_leg, step_index=self.step_index,
+                           stance_foot_x=self.stance_foot_x, q=self.q.copy(), qd=self.qd.copy(),
+                           u_applied=np.array(self.u_applied, float), points=s["points"],
+                           ground_force_n=F,
+                           in_contact={self.stance_leg: bool(F[1] > 0),
+                                       other_leg(self.stance_leg): False},
+                           torso_acceleration_mps2=s["torso_acc"],
+                           swing_foot_velocity_mps=s["swing_vel"],
+                           gravity_mps2=self.model.gravity)
 
     def energy(self) -> float:
         """Total mechanical energy of the current state (J, the true model)."""
