@@ -76,6 +76,7 @@ plant:
   compile: bool
   control_period_s: double
   delay_periods: integer
+  engine: string
   observer_rate_hz: double
   guard_max_iterations: integer
   guard_tolerance_m: double
@@ -91,6 +92,16 @@ plant:
   max_joint_rate_limits: double
   max_steps: integer
   mu: double
+  mujoco_cone: string
+  mujoco_foot_radius_m: double
+  mujoco_impratio: double
+  mujoco_impulse_steps: integer
+  mujoco_lift_tolerance_m: double
+  mujoco_slip_tolerance_m: double
+  mujoco_solimp: double_array
+  mujoco_solref: double_array
+  mujoco_strike_settle_mps: double
+  mujoco_timestep_s: double
   noise_position_rad: double
   noise_seed: integer
   noise_velocity_radps: double

@@ -1,0 +1,375 @@
+"""The MuJoCo plant: the robot of :mod:`.mjcf` advanced by ``mj_step`` alone (no BipedModel
+dynamics, no impact map in its loop), behind the plant protocol (:mod:`.protocol`).
+
+Each timestep is ``mj_step1`` (positions, velocities, collisions), the checks below on that
+state, the torques, then ``mj_step2`` (forces, integration). The commanded torques go to the
+motors (``ctrl``, clipped by ``ctrlrange`` = the effort limit); the joint impulses of a heel
+strike go to ``qfrc_applied`` as an unlimited torque pulse du / (n h) over the first
+n = ``mujoco_impulse_steps`` timesteps of the new foot's contact (with ``impulse_spread_s`` >
+0: du / T over T, added to the commanded torques and clipped to the limit, as the exact
+engine's spread impulses).
+
+Heel strike: the swing foot's first contact with the floor ahead of the stance foot starts
+it (the pre-impact state is recorded); it is reported, the legs relabelled and the stance
+foot moved, once the new foot's normal velocity is >= -``mujoco_strike_settle_mps`` or after
+ceil(5 solref[0] / h) timesteps (solref[0] as MuJoCo uses it: at least 2 h). The controller is
+told then, after the impact has resolved (told mid-impact, it saturates and falls). So an
+advance that meets a strike ends at the report (``stop_at_heel_strike``), possibly a few
+timesteps after the requested duration.
+
+Falls: a knee or torso geom touching the floor; the pose's thresholds and the joint rates as in
+the exact engine (:func:`.falls.fall_reason`); the stance foot risen more than
+``mujoco_lift_tolerance_m`` ("stance foot lifting") or slid more than
+``mujoco_slip_tolerance_m`` since its touchdown ("stance foot slipping"). A push is a
+horizontal force P / h on the torso's CoM for one timestep.
+
+State in chain coordinates: MuJoCo's qpos is (root_x, root_z, root_pitch, left_hip, left_knee,
+right_hip, right_knee) with the torso at the root. The chain angles of a stance leg are a
+linear map of the last five (:func:`chain_map`), the stance foot's world position is its site's.
+"""
+from __future__ import annotations
+
+import collections
+import math
+
+import mujoco
+import numpy as np
+
+from biped_planner import checks
+from biped_planner.model.dynamics import BipedModel
+from biped_planner.model.joints import (
+    LEGS,
+    actuated_to_chain,
+    actuated_to_physical,
+    other_leg,
+    physical_matrix,
+)
+from biped_planner.model.params import RobotParams, load_robot
+
+from . import mjcf
+from .config import PlantConfig
+from .falls import fall_reason, fall_thresholds
+from .protocol import EVENTS_KEPT, PlantEvent, SensorState
+
+__all__ = ["MujocoPlant", "chain_map"]
+
+_ROWS = [0, 1, 3, 4]            # physical_matrix rows of left_hip, left_knee, right_hip, right_knee
+
+
+def chain_map(stance_leg: str) -> np.ndarray:
+    """G (5 x 5): MuJoCo's (root_pitch, left_hip, left_knee, right_hip, right_knee) = G q for
+    chain angles q of ``stance_leg`` (rates alike). root_pitch is the torso's absolute pitch
+    q1 + q2 + q3; the hips and knees are the physical joints
+    (:mod:`~biped_planner.model.joints`)."""
+    return np.vstack([[1.0, 1.0, 1.0, 0.0, 0.0], physical_matrix(stance_leg)[_ROWS]])
+
+
+_G = {leg: chain_map(leg) for leg in LEGS}
+_G_INV = {leg: np.linalg.inv(g) for leg, g in _G.items()}
+
+
+class MujocoPlant:
+    """The simulated biped in MuJoCo (see the module docstring)."""
+
+    def __init__(self, config: PlantConfig | None = None, params: RobotParams | None = None):
+        self.config = config if config is not None else PlantConfig()
+        cfg = self.config
+        base = params if params is not None else load_robot(cfg.robot)
+        self.params = base.with_factors(cfg.mass_factors, cfg.inertia_factors)
+        self.model = BipedModel(self.params)     # the true robot: plans and checks, not stepping
+        self.effort_limit_nm = float(self.params.effort_limit_nm)
+        self.fall_thresholds = fall_thresholds(cfg, base)
+        self.mjcf = mjcf.mjcf_xml(self.params, cfg)
+        self.mj = mujoco.MjModel.from_xml_string(self.mjcf)
+        self.data = mujoco.MjData(self.mj)
+        m = self.mj
+        h = float(m.opt.timestep)
+        self.timestep_s = h
+        gid = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)  # noqa: E731
+        sid = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)  # noqa: E731
+        self._floor = gid(mjcf.FLOOR)
+        self._foot_geom = {leg: gid(mjcf.FOOT_GEOMS[leg]) for leg in LEGS}
+        self._fall_geoms = {gid(mjcf.KNEE_GEOMS[leg]): "knee on the ground" for leg in LEGS}
+        self._fall_geoms[gid(mjcf.TORSO_GEOM)] = "torso on the ground"
+        self._site = {name: sid(name) for name in mjcf.SITES}
+        self._torso_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso")
+        # solref[0] as MuJoCo uses it (raised to 2 timesteps): the strike's settling bound
+        tc = max(float(cfg.mujoco_solref[0]), 2.0 * h)
+        self.settle_steps = int(math.ceil(5.0 * tc / h - 1e-9))
+        self._jac = np.zeros((3, m.nv))
+        self._force6 = np.zeros(6)
+        self._acc6 = np.zeros(6)
+        self.reset(np.zeros(5), np.zeros(5))
+
+    # ------------------------------------------------------------------ state
+    def reset(self, q, qd, stance_leg: str = "left", t_s: float = 0.0):
+        """Start from chain state (q, qd) with ``stance_leg`` on the ground at world x = 0."""
+        other_leg(stance_leg)
+        q = np.asarray(q, float).reshape(5)
+        qd = np.asarray(qd, float).reshape(5)
+        m, d = self.mj, self.data
+        mujoco.mj_resetData(m, d)
+        G = _G[stance_leg]
+        d.qpos[2:7] = G @ q
+        d.qvel[2:7] = G @ qd
+        mujoco.mj_kinematics(m, d)
+        foot = d.site_xpos[self._site[f"{stance_leg}_foot"]]
+        d.qpos[0], d.qpos[1] = -foot[0], -foot[2]        # the stance foot at (0, 0)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_jacSite(m, d, self._jac, None, self._site[f"{stance_leg}_foot"])
+        # root velocity that keeps the stance foot at rest (the slides' columns are identity)
+        d.qvel[0:2] = -(self._jac[[0, 2], 2:] @ d.qvel[2:])
+        d.time = float(t_s)
+        self._t0, self._steps = float(t_s), 0
+        self.stance_leg = stance_leg
+        self.step_index = 0
+        self.t = float(t_s)
+        self.fallen = False
+        self.fall_reason = ""
+        self.stance_foot_x = 0.0
+        self._touchdown_x = 0.0
+        self.u_applied = np.zeros(4)
+        self._tau = np.zeros(4)                  # the motors' torques (physical, JOINTS order)
+        self.events: collections.deque[PlantEvent] = collections.deque(maxlen=EVENTS_KEPT)
+        self._push_done = self.config.push_time_s < 0 or self.config.push_impulse_ns == 0.0
+        self._strike = None                      # a heel strike in progress (dict)
+        self._pulse = np.zeros(4)                # physical, added to qfrc_applied
+        self._pulse_steps = 0
+        self._pulse_limited = False
+        d.ctrl[:] = 0.0
+        mujoco.mj_forward(m, d)
+        self._read_state()
+
+    def _read_state(self):
+        """q, qd of the current stance leg from MuJoCo's qpos/qvel."""
+        Gi = _G_INV[self.stance_leg]
+        self.q = Gi @ self.data.qpos[2:7]
+        self.qd = Gi @ self.data.qvel[2:7]
+
+    def saturate(self, u) -> np.ndarray:
+        """Torques clipped to the effort limit (both signs)."""
+        lim = self.effort_limit_nm
+        return np.minimum(np.maximum(np.asarray(u, dtype=float).reshape(4), -lim), lim)
+
+    def _foot(self, leg: str) -> np.ndarray:
+        return self.data.site_xpos[self._site[f"{leg}_foot"]]
+
+    def _site_velocity(self, name: str) -> np.ndarray:
+        """World linear velocity (x, z) of a site (after mj_step1 / mj_forward)."""
+        mujoco.mj_jacSite(self.mj, self.data, self._jac, None, self._site[name])
+        v = self._jac @ self.data.qvel
+        return np.array([v[0], v[2]])
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self, u, du_switch, duration_s: float) -> list[PlantEvent]:
+        """Integrate ``duration_s`` with the torques ``u`` (4, chain labels of the stance leg at
+        the call's start) held on their motors, ``du_switch`` (4, N m s, the same labels) the
+        joint impulses of a heel strike in this call. Returns the events in order; once fallen,
+        does nothing. See the module docstring for strikes, falls and pushes."""
+        if self.fallen:
+            return []
+        duration_s = checks.number("duration_s", duration_s, ge=0)
+        u_cmd = self.saturate(u)
+        du = np.zeros(4) if du_switch is None else np.asarray(du_switch, float).reshape(4)
+        m, d, cfg = self.mj, self.data, self.config
+        h = self.timestep_s
+        self._tau = actuated_to_physical(u_cmd, self.stance_leg)
+        du_phys = actuated_to_physical(du, self.stance_leg)
+        d.ctrl[:] = self._tau
+        n = int(round(duration_s / h))
+        out: list[PlantEvent] = []
+        k = 0
+        while k < n or self._strike is not None:
+            mujoco.mj_step1(m, d)
+            t = self.t
+            if not self._push_done and cfg.push_time_s <= t + 0.5 * h:
+                out.append(self._start_push())
+            ev = self._check(du, du_phys)
+            if ev is not None:
+                out.append(ev)
+                if ev.kind == "fall":
+                    break
+            if self._pulse_steps > 0:
+                self._pulse_steps -= 1
+                pulse = self._pulse
+                if self._pulse_limited:      # a spread impulse: within the motors' limit
+                    pulse = self.saturate(self._tau + pulse) - self._tau
+                d.qfrc_applied[3:7] = pulse
+            else:
+                d.qfrc_applied[3:7] = 0.0
+            mujoco.mj_step2(m, d)
+            d.xfrc_applied[self._torso_body, 0] = 0.0       # a push lasts one timestep
+            k += 1
+            self._steps += 1
+            self.t = self._t0 + self._steps * h          # no drift of the clock
+            if self._strike is not None:
+                ev = self._settle()
+                if ev is not None:
+                    out.append(ev)
+                    du, du_phys = np.zeros(4), np.zeros(4)      # spent
+                    if cfg.stop_at_heel_strike:
+                        break
+        mujoco.mj_forward(m, d)
+        self._read_state()
+        self.u_applied = actuated_to_chain(self._tau, self.stance_leg)
+        if not self.fallen:
+            reason = self._pose_fall()
+            if reason:
+                out.append(self._fall(reason))
+        self.events.extend(out)
+        return out
+
+    def _check(self, du, du_phys):
+        """After mj_step1: a fall, or the start of a heel strike (returns a fall event or
+        None)."""
+        d = self.data
+        swing = other_leg(self.stance_leg)
+        swing_geom = self._foot_geom[swing]
+        for g1, g2 in d.contact.geom[:d.ncon]:
+            other = g2 if g1 == self._floor else g1
+            if other in self._fall_geoms:
+                return self._fall(self._fall_geoms[other])
+            if (other == swing_geom and self._strike is None
+                    and self._foot(swing)[0] - self._foot(self.stance_leg)[0]
+                    > self.config.strike_min_ahead_m):
+                self._start_strike(du, du_phys)
+        self._read_state()
+        reason = self._pose_fall()
+        return self._fall(reason) if reason else None
+
+    def _pose_fall(self) -> str:
+        """The fall reason of the current state ('' if none): the stance foot's lift and slide,
+        the pose thresholds, the joint rates."""
+        if self._strike is None:
+            foot = self._foot(self.stance_leg)
+            if foot[2] > self.config.mujoco_lift_tolerance_m:
+                return "stance foot lifting"
+            if abs(foot[0] - self._touchdown_x) > self.config.mujoco_slip_tolerance_m:
+                return "stance foot slipping"
+        x = self.data.site_xpos
+        s = self._site
+        return fall_reason(self.fall_thresholds, self.qd, x[s["hip"], 2], x[s["head"], 2],
+                           (x[s["left_knee"], 2], x[s["right_knee"], 2]))
+
+    def _fall(self, reason: str, **extra) -> PlantEvent:
+        self.fallen = True
+        self.fall_reason = reason
+        return PlantEvent("fall", self.t, self.step_index, self.stance_leg, reason=reason, **extra)
+
+    def _start_strike(self, du, du_phys):
+        cfg = self.config
+        swing = other_leg(self.stance_leg)
+        self._read_state()
+        self._strike = {"t_s": self.t, "steps": 0, "q_minus": self.q.copy(),
+                        "qd_minus": self.qd.copy(), "du": du.copy(),
+                        "height": float(self._foot(swing)[2]), "impulse": np.zeros(2),
+                        "trailing": np.zeros(2)}
+        if cfg.impulse_spread_s > 0:
+            steps = max(1, int(round(cfg.impulse_spread_s / self.timestep_s)))
+            self._pulse_limited = True
+        else:
+            steps = int(cfg.mujoco_impulse_steps)
+            self._pulse_limited = False
+        self._pulse = du_phys / (steps * self.timestep_s)
+        self._pulse_steps = steps
+
+    def _settle(self):
+        """After a timestep of a strike in progress: accumulate the feet's ground impulses;
+        report the strike when settled (returns the event) or None."""
+        st = self._strike
+        st["steps"] += 1
+        d, m = self.data, self.mj
+        swing = other_leg(self.stance_leg)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        st["impulse"] += self.timestep_s * self._ground_force(swing)
+        st["trailing"] += self.timestep_s * self._ground_force(self.stance_leg)
+        vz = self._site_velocity(f"{swing}_foot")[1]
+        if vz < -self.config.mujoco_strike_settle_mps and st["steps"] < self.settle_steps:
+            return None
+        self._strike = None
+        old = self.stance_leg
+        self.stance_leg = swing
+        self.step_index += 1
+        self.stance_foot_x = float(self._foot(swing)[0])
+        self._touchdown_x = self.stance_foot_x
+        self._read_state()
+        T = self._pulse_steps * self.timestep_s if self._pulse_limited else 0.0
+        return PlantEvent(
+            "heel_strike", self.t, self.step_index, self.stance_leg,
+            ground_impulse_ns=st["impulse"].copy(), trailing_impulse_ns=st["trailing"].copy(),
+            trailing_foot_velocity_mps=self._site_velocity(f"{old}_foot"),
+            joint_impulse_nms=np.zeros(4) if self._pulse_limited else st["du"],
+            commanded_joint_impulse_nms=st["du"], q_minus=st["q_minus"],
+            qd_minus=st["qd_minus"], q_plus=self.q.copy(), qd_plus=self.qd.copy(),
+            swing_foot_height_m=st["height"],
+            pulse_torque_nm=(actuated_to_chain(self._pulse, self.stance_leg)
+                             if self._pulse_limited else None),
+            pulse_duration_s=T)
+
+    def _start_push(self) -> PlantEvent:
+        self._push_done = True
+        P = self.config.push_impulse_ns
+        self.data.xfrc_applied[self._torso_body, 0] = P / self.timestep_s
+        self._read_state()
+        return PlantEvent("push", self.t, self.step_index, self.stance_leg, push_impulse_ns=P,
+                          q_minus=self.q.copy(), qd_minus=self.qd.copy())
+
+    # ------------------------------------------------------------------ sensors
+    def _ground_force(self, leg: str) -> np.ndarray:
+        """Force of the floor on a foot [x, z] (N), from the current contacts."""
+        d, m = self.data, self.mj
+        total = np.zeros(3)
+        geom = self._foot_geom[leg]
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if geom not in (c.geom1, c.geom2):
+                continue
+            mujoco.mj_contactForce(m, d, i, self._force6)
+            frame = c.frame.reshape(3, 3)             # rows: normal, tangents (geom1 -> geom2)
+            f = frame.T @ self._force6[:3]            # on geom2, from geom1
+            total += f if c.geom2 == geom else -f
+        return np.array([total[0], total[2]])
+
+    @property
+    def ground_force(self) -> np.ndarray:
+        """Force of the ground on the stance foot [x, z] (N) now."""
+        return self._ground_force(self.stance_leg)
+
+    def sensor_state(self) -> SensorState:
+        """The sensors' inputs at the current state (after an advance: mj_forward's)."""
+        d, m = self.data, self.mj
+        x = d.site_xpos
+        s = self._site
+        off = np.array([self.stance_foot_x, 0.0])
+        stance, swing = self.stance_leg, other_leg(self.stance_leg)
+        names = ("_foot", "_knee", None, "head", "_knee", "_foot")
+        pts = np.zeros((2, 6))
+        for i, (leg, name) in enumerate(zip((stance, stance, None, None, swing, swing), names,
+                                            strict=True)):
+            site = "hip" if i == 2 else name if leg is None else leg + name
+            pts[:, i] = x[s[site], [0, 2]] - off
+        mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_SITE, s["torso_com"],
+                                     self._acc6, 0)
+        g = self.params.gravity_mps2
+        acc = np.array([self._acc6[3], self._acc6[5] - g])   # MuJoCo's includes -gravity
+        feet = {leg: False for leg in LEGS}
+        for g1, g2 in d.contact.geom[:d.ncon]:
+            for leg in LEGS:
+                if self._foot_geom[leg] in (g1, g2):
+                    feet[leg] = True
+        return SensorState(t_s=self.t, stance_leg=stance, step_index=self.step_index,
+                           stance_foot_x=self.stance_foot_x, q=self.q.copy(), qd=self.qd.copy(),
+                           u_applied=self.u_applied.copy(), points=pts,
+                           ground_force_n=self._ground_force(stance), in_contact=feet,
+                           torso_acceleration_mps2=acc,
+                           swing_foot_velocity_mps=self._site_velocity(f"{swing}_foot"),
+                           gravity_mps2=g)
+
+    def energy(self) -> float:
+        """Total mechanical energy of the current state (J), MuJoCo's own (kinetic +
+        potential, the floor at z = 0 of the foot points)."""
+        mujoco.mj_energyPos(self.mj, self.data)
+        mujoco.mj_energyVel(self.mj, self.data)
+        return float(self.data.energy[0] + self.data.energy[1])
