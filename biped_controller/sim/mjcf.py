@@ -107,7 +107,9 @@ def mjcf_xml(params: RobotParams, config: PlantConfig | None = None,
        planar five-link biped, point feet; contacts only with the floor -->
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{_f(cfg.mujoco_timestep_s)}" gravity="0 0 {_f(-params.gravity_mps2)}"
-          cone="{cfg.mujoco_cone}" impratio="{_f(cfg.mujoco_impratio)}" integrator="Euler"/>
+          cone="{cfg.mujoco_cone}" impratio="{_f(cfg.mujoco_impratio)}" integrator="Euler">
+    <flag energy="enable"/>
+  </option>
   <default>
     <joint damping="0" frictionloss="0"/>
     <geom contype="0" conaffinity="0" solref="{solref}" solimp="{solimp}"

@@ -96,6 +96,13 @@ class MujocoPlant:
         # solref[0] as MuJoCo uses it (raised to 2 timesteps): the strike's settling bound
         tc = max(float(cfg.mujoco_solref[0]), 2.0 * h)
         self.settle_steps = int(math.ceil(5.0 * tc / h - 1e-9))
+        th = self.fall_thresholds
+        # the hot path's pose check: these sites' heights against these minima
+        self._pose_sites = np.array([self._site[n] for n in ("hip", "head", "left_knee",
+                                                               "right_knee")])
+        self._pose_min = np.array([th["hip_min_height_m"], th["head_min_height_m"],
+                                   th["knee_min_height_m"], th["knee_min_height_m"]])
+        self._rate_max = th["max_joint_rate_radps"]
         self._jac = np.zeros((3, m.nv))
         self._force6 = np.zeros(6)
         self._acc6 = np.zeros(6)
@@ -222,31 +229,46 @@ class MujocoPlant:
 
     def _check(self, du, du_phys):
         """After mj_step1: a fall, or the start of a heel strike (returns a fall event or
-        None)."""
+        None). The hot path: a few numpy reads per timestep, the reason named only on a fall."""
         d = self.data
-        swing = other_leg(self.stance_leg)
-        swing_geom = self._foot_geom[swing]
-        for g1, g2 in d.contact.geom[:d.ncon]:
-            other = g2 if g1 == self._floor else g1
-            if other in self._fall_geoms:
-                return self._fall(self._fall_geoms[other])
-            if (other == swing_geom and self._strike is None
-                    and self._foot(swing)[0] - self._foot(self.stance_leg)[0]
-                    > self.config.strike_min_ahead_m):
-                self._start_strike(du, du_phys)
-        self._read_state()
-        reason = self._pose_fall()
-        return self._fall(reason) if reason else None
+        n = d.ncon
+        if n:
+            swing = other_leg(self.stance_leg)
+            swing_geom = self._foot_geom[swing]
+            for g1, g2 in d.contact.geom[:n]:
+                other = g2 if g1 == self._floor else g1
+                if other in self._fall_geoms:
+                    self._read_state()
+                    return self._fall(self._fall_geoms[other])
+                if (other == swing_geom and self._strike is None
+                        and self._foot(swing)[0] - self._foot(self.stance_leg)[0]
+                        > self.config.strike_min_ahead_m):
+                    self._start_strike(du, du_phys)
+        x = d.site_xpos
+        lo = self._pose_min
+        if ((x[self._pose_sites, 2] < lo).any()
+                or np.abs(_G_INV[self.stance_leg] @ d.qvel[2:7]).max() > self._rate_max
+                or (self._strike is None and self._foot_moved())):
+            self._read_state()
+            reason = self._pose_fall()
+            if reason:
+                return self._fall(reason)
+        return None
+
+    def _foot_moved(self) -> bool:
+        """The stance foot rose or slid beyond its tolerances."""
+        foot = self._foot(self.stance_leg)
+        cfg = self.config
+        return (foot[2] > cfg.mujoco_lift_tolerance_m
+                or abs(foot[0] - self._touchdown_x) > cfg.mujoco_slip_tolerance_m)
 
     def _pose_fall(self) -> str:
         """The fall reason of the current state ('' if none): the stance foot's lift and slide,
-        the pose thresholds, the joint rates."""
-        if self._strike is None:
+        the pose thresholds, the joint rates (q, qd read)."""
+        if self._strike is None and self._foot_moved():
             foot = self._foot(self.stance_leg)
-            if foot[2] > self.config.mujoco_lift_tolerance_m:
-                return "stance foot lifting"
-            if abs(foot[0] - self._touchdown_x) > self.config.mujoco_slip_tolerance_m:
-                return "stance foot slipping"
+            return ("stance foot lifting" if foot[2] > self.config.mujoco_lift_tolerance_m
+                    else "stance foot slipping")
         x = self.data.site_xpos
         s = self._site
         return fall_reason(self.fall_thresholds, self.qd, x[s["hip"], 2], x[s["head"], 2],

@@ -1,0 +1,144 @@
+"""The MuJoCo engine against the exact model: the same robot (mass matrix, bias, energy at random
+states, every shipped robot), the same heel strike (angular momentum about the new stance foot),
+the same walk (steps, stance legs), and walks with model mismatch. MuJoCo is an independent
+rigid-body code: agreement here checks the MJCF generator and the project's model alike."""
+import casadi as ca
+import mujoco
+import numpy as np
+import pytest
+
+from biped_controller.app.closed_loop import run_loop
+from biped_controller.sim.config import PlantConfig
+from biped_controller.sim.engines import make_plant
+from biped_controller.sim.mjcf import mjcf_xml
+from biped_controller.sim.mujoco_engine import chain_map
+from biped_planner.model.dynamics import BipedModel
+from biped_planner.model.params import load_robot, shipped_robots
+
+
+def _chain_jacobians(model: BipedModel):
+    """J(q) (7 x 5): MuJoCo's qvel from the chain's qd (stance foot pinned, left stance), and
+    Jdot(q, qd) qd (7): the hip's velocity rows are the model's kinematics, the angle rows the
+    constant chain_map."""
+    q, qd = ca.SX.sym("q", 5), ca.SX.sym("qd", 5)
+    hip = model.points(q)[:, 2]
+    J_hip = ca.jacobian(hip, q)
+    jdot_qd = ca.mtimes(ca.jacobian(ca.mtimes(J_hip, qd), q), qd)
+    return ca.Function("J", [q], [J_hip]), ca.Function("Jdqd", [q, qd], [jdot_qd])
+
+
+@pytest.mark.parametrize("robot", shipped_robots())
+@pytest.mark.filterwarnings("ignore:links.shank.inertia_kgm2")
+def test_mujoco_and_the_model_are_the_same_robot(robot, rng):
+    """At 100 random states (both stance legs): M_model = J^T M_mj J, h_model = J^T (h_mj +
+    M_mj Jdot qd), kinetic and potential energy equal, to 1e-9 relative (measured 6e-16 for M;
+    see the prints)."""
+    params = load_robot(robot)
+    mj = mujoco.MjModel.from_xml_string(mjcf_xml(params))
+    mj.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT   # the free robot's dynamics
+    data = mujoco.MjData(mj)
+    model = BipedModel(params)
+    J_hip, Jdot_qd = _chain_jacobians(model)
+    torso = mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_BODY, "torso")
+    M_mj = np.zeros((7, 7))
+    worst = {"M": 0.0, "h": 0.0, "energy": 0.0}
+    for _ in range(50):
+        q, qd = rng.uniform(-1.0, 1.0, 5), rng.uniform(-3.0, 3.0, 5)
+        for leg in ("left", "right"):
+            G = chain_map(leg)
+            J = np.vstack([np.asarray(J_hip(q), float), G])
+            jd = np.concatenate([np.asarray(Jdot_qd(q, qd), float).ravel(), np.zeros(5)])
+            hip = np.asarray(model.points(q), float)[:, 2]
+            # root_x/root_z move the torso body from its standing pose (hip at leg length)
+            data.qpos[:] = [hip[0], hip[1] - mj.body_pos[torso][2], *(G @ q)]
+            data.qvel[:] = J @ qd
+            mujoco.mj_forward(mj, data)
+            mujoco.mj_fullM(mj, data, M_mj)
+            M = np.asarray(model.mass_matrix(q), float)
+            h = np.asarray(model.bias(q, qd), float).ravel()
+            worst["M"] = max(worst["M"], np.abs(J.T @ M_mj @ J - M).max() / np.abs(M).max())
+            h_mj = J.T @ (data.qfrc_bias + M_mj @ jd)
+            worst["h"] = max(worst["h"], np.abs(h_mj - h).max() / np.abs(h).max())
+            mujoco.mj_energyPos(mj, data)
+            mujoco.mj_energyVel(mj, data)
+            kinetic, potential = np.asarray(model.energy(q, qd), float).ravel()
+            worst["energy"] = max(worst["energy"],
+                                  abs(data.energy[1] - kinetic) / abs(kinetic),
+                                  abs(data.energy[0] - potential) / abs(potential))
+    print(robot, worst)
+    assert max(worst.values()) < 1e-9, worst
+
+
+@pytest.fixture(scope="module")
+def walks(plan):
+    """20 steps of the default plan in each engine, with the plants (their events)."""
+    out = {}
+    for engine in ("exact", "mujoco"):
+        plant = make_plant(PlantConfig(engine=engine))
+        out[engine] = (run_loop(plan, 20, plant=plant), plant)
+    return out
+
+
+def _strikes(plant):
+    return [e for e in plant.events if e.kind == "heel_strike"]
+
+
+def test_mujoco_walks_the_exact_plants_step_sequence(walks):
+    """Over 20 steps both engines walk every step, with the same stance legs in the same order;
+    MuJoCo's steps are shorter (measured 0.577-0.579 s against 0.598 s: its contact gives the
+    still-loaded trailing foot a normal impulse at each strike, which the rigid model does not)."""
+    (exact, ex_plant), (mj, mj_plant) = walks["exact"], walks["mujoco"]
+    assert not exact.fell and not mj.fell, (exact.fall_reason, mj.fall_reason)
+    assert exact.steps == mj.steps == 20
+    assert ([e.stance_leg for e in _strikes(ex_plant)]
+            == [e.stance_leg for e in _strikes(mj_plant)])
+    period_exact = np.diff(exact.step_times)[-5:].mean()
+    period_mj = np.diff(mj.step_times)[-5:].mean()
+    print("settled step period (s): exact", period_exact, "mujoco", period_mj)
+    assert 0.90 < period_mj / period_exact < 1.0          # measured 0.966
+    # the trailing foot's normal impulse at a MuJoCo strike (measured 0.04-0.05 N s)
+    trailing = [e.trailing_impulse_ns[1] for e in _strikes(mj_plant)[3:]]
+    assert 0.0 < min(trailing) and max(trailing) < 0.2, trailing
+
+
+def _mujoco_angular_momentum(plant, point) -> float:
+    """Angular momentum (about +y) of the whole robot about a world point, from MuJoCo's own
+    subtree quantities (not the chain coordinates): L_com + (c - P) x m v_c."""
+    m, d = plant.mj, plant.data
+    mujoco.mj_subtreeVel(m, d)
+    root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso")
+    r = d.subtree_com[root] - point
+    v = d.subtree_linvel[root]
+    return float(d.subtree_angmom[root][1]
+                 + m.body_subtreemass[root] * (r[2] * v[0] - r[0] * v[2]))
+
+
+def test_a_heel_strike_conserves_what_the_impact_map_says(plan):
+    """The 4th strike: the exact impact map from MuJoCo's pre-impact state (the new foot's
+    first contact) conserves the angular momentum about the new stance foot; MuJoCo's, once
+    its contact has settled, is within 2 % of it (measured +0.69 %, of which +0.47 % is S P_z /
+    L: the still-loaded trailing foot, a stride S behind, takes a normal impulse P_z ~ 0.05
+    N s that the rigid model does not)."""
+    plant = make_plant(PlantConfig(engine="mujoco"))
+    r = run_loop(plan, 4, plant=plant)               # ends at the 4th strike's report
+    assert r.steps == 4 and not r.fell
+    ev = _strikes(plant)[-1]
+    model = plant.model
+    impact = model.impact(ev.q_minus, ev.qd_minus, ev.joint_impulse_nms)
+    exact = float(model.angular_momentum(np.r_[0.0, 0.0, impact.q], np.r_[0.0, 0.0, impact.qd],
+                                         np.zeros(2)))
+    site = mujoco.mj_name2id(plant.mj, mujoco.mjtObj.mjOBJ_SITE, f"{plant.stance_leg}_foot")
+    foot = plant.data.site_xpos[site]
+    ratio = _mujoco_angular_momentum(plant, foot) / exact - 1.0
+    stride = plant.stance_foot_x - r.footholds_m[-2]
+    print("MuJoCo / exact angular momentum after the strike - 1:", ratio,
+          "S P_z / L:", stride * ev.trailing_impulse_ns[1] / exact)
+    assert abs(ratio) < 0.02, ratio
+    assert ratio > 0                  # the trailing foot's normal impulse adds, never takes
+
+
+@pytest.mark.parametrize("factor", [1.1, 0.9])
+def test_mujoco_walks_20_steps_with_every_link_off_by(plan, factor):
+    r = run_loop(plan, 20, PlantConfig(engine="mujoco", mass_factors=(factor,) * 5,
+                                       inertia_factors=(factor,) * 5))
+    assert not r.fell and r.steps == 20, r.fall_reason
