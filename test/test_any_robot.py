@@ -11,6 +11,7 @@ import pytest
 
 from biped_controller.app.closed_loop import run_loop
 from biped_controller.sim.config import PlantConfig
+from biped_controller.sim.engines import make_plant
 from biped_controller.sim.exact_engine import ExactPlant
 from biped_planner.compiled import cached_functions
 from biped_planner.gait import GaitSpec
@@ -197,18 +198,20 @@ def test_every_shipped_robot_plans_within_its_margins(shipped_plans, name):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("engine", ["exact", "mujoco"])
 @pytest.mark.parametrize("factor", [1.0, 1.1, 0.9])
 @pytest.mark.parametrize("name", ["rabbit", "table1_x2", "heavy_torso"])
-def test_every_shipped_robot_walks_20_steps_without_ros(shipped_plans, name, factor):
+def test_every_shipped_robot_walks_20_steps_without_ros(shipped_plans, name, factor, engine):
     """Table 1 walks in test_closed_loop.py; the others here, nominal and with every link's
     mass and inertia x1.1 and x0.9, with the gait adjustment as the controller node runs it
-    (measured: 20 of 20 in each case, no replan asked; rabbit x1.1 settles at 0.979 s per step
-    and, before the adjustment learned the robot's time ratio, fell at step 16 chasing it)."""
+    (measured: 20 of 20 in each case and engine, no replan asked; rabbit x1.1 settles at
+    0.979 s per step and, before the adjustment learned the robot's time ratio, fell at step
+    16 chasing it)."""
     from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
 
     params, model, plan = shipped_plans[name]
-    plant = ExactPlant(PlantConfig(mass_factors=(factor,) * 5, inertia_factors=(factor,) * 5),
-                  params=params)
+    plant = make_plant(PlantConfig(engine=engine, mass_factors=(factor,) * 5,
+                                   inertia_factors=(factor,) * 5), params=params)
     adjuster = GaitAdjuster(plan.spec.stride_m, plan.spec.period_s,
                             AdjustConfig.for_robot(params))
     planner = Planner(model=model)

@@ -25,18 +25,34 @@ def test_time_indexed_pd_baseline_falls(plan):
     assert r.fell and r.steps <= 6, (r.steps, r.fall_reason)   # measured: falls in step 2
 
 
+def test_nominal_walk_100_steps_in_mujoco(plan):
+    r = run_loop(plan, 100, PlantConfig(engine="mujoco"))
+    assert not r.fell and r.steps == 100, r.fall_reason
+    rms = np.degrees(r.rms_error_rad)
+    print("RMS output error in MuJoCo (deg):", rms)
+    assert np.all(rms < 0.02)                    # measured 0.0057-0.0069 deg (2026-12-24)
+
+
+#: Robustness holds in both plant engines (the MuJoCo rows: issue 14).
+ENGINES = ("exact", "mujoco")
+
+
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("factors", [(1.1,) * 5, (0.9,) * 5] + [
     mass_factors_for(seed=k) for k in range(5)],
     ids=["x1.1", "x0.9"] + [f"seed{k}" for k in range(5)])
-def test_model_mismatch_walks_20_steps(plan, factors):
-    r = run_loop(plan, 20, PlantConfig(mass_factors=factors, inertia_factors=factors))
+def test_model_mismatch_walks_20_steps(plan, factors, engine):
+    r = run_loop(plan, 20, PlantConfig(engine=engine, mass_factors=factors,
+                                       inertia_factors=factors))
     assert not r.fell and r.steps == 20, (factors, r.fall_reason)
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("impulse_ns", [0.3, -0.3])
-def test_push_at_mid_step_then_ten_more_steps(plan, impulse_ns):
+def test_push_at_mid_step_then_ten_more_steps(plan, impulse_ns, engine):
     push_time = 4.5 * plan.period_s                       # the middle of the 5th step
-    r = run_loop(plan, 16, PlantConfig(push_impulse_ns=impulse_ns, push_time_s=push_time))
+    r = run_loop(plan, 16, PlantConfig(engine=engine, push_impulse_ns=impulse_ns,
+                                       push_time_s=push_time))
     assert not r.fell and r.steps == 16, r.fall_reason
     assert sum(t > push_time for t in r.step_times) >= 10
 

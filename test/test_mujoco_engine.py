@@ -31,8 +31,8 @@ def _chain_jacobians(model: BipedModel):
 @pytest.mark.filterwarnings("ignore:links.shank.inertia_kgm2")
 def test_mujoco_and_the_model_are_the_same_robot(robot, rng):
     """At 100 random states (both stance legs): M_model = J^T M_mj J, h_model = J^T (h_mj +
-    M_mj Jdot qd), kinetic and potential energy equal, to 1e-9 relative (measured 6e-16 for M;
-    see the prints)."""
+    M_mj Jdot qd), kinetic and potential energy equal, to 1e-9 relative (measured 2e-15 at worst,
+    2026-12-24: see the prints)."""
     params = load_robot(robot)
     mj = mujoco.MjModel.from_xml_string(mjcf_xml(params))
     mj.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT   # the free robot's dynamics
@@ -42,7 +42,7 @@ def test_mujoco_and_the_model_are_the_same_robot(robot, rng):
     torso = mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_BODY, "torso")
     M_mj = np.zeros((7, 7))
     worst = {"M": 0.0, "h": 0.0, "energy": 0.0}
-    for _ in range(50):
+    for _ in range(100):
         q, qd = rng.uniform(-1.0, 1.0, 5), rng.uniform(-3.0, 3.0, 5)
         for leg in ("left", "right"):
             G = chain_map(leg)
@@ -85,7 +85,7 @@ def _strikes(plant):
 
 def test_mujoco_walks_the_exact_plants_step_sequence(walks):
     """Over 20 steps both engines walk every step, with the same stance legs in the same order;
-    MuJoCo's steps are shorter (measured 0.577-0.579 s against 0.598 s: its contact gives the
+    MuJoCo's steps are shorter (measured 0.575 s against 0.598 s: its contact gives the
     still-loaded trailing foot a normal impulse at each strike, which the rigid model does not)."""
     (exact, ex_plant), (mj, mj_plant) = walks["exact"], walks["mujoco"]
     assert not exact.fell and not mj.fell, (exact.fall_reason, mj.fall_reason)
@@ -95,8 +95,8 @@ def test_mujoco_walks_the_exact_plants_step_sequence(walks):
     period_exact = np.diff(exact.step_times)[-5:].mean()
     period_mj = np.diff(mj.step_times)[-5:].mean()
     print("settled step period (s): exact", period_exact, "mujoco", period_mj)
-    assert 0.90 < period_mj / period_exact < 1.0          # measured 0.966
-    # the trailing foot's normal impulse at a MuJoCo strike (measured 0.04-0.05 N s)
+    assert 0.90 < period_mj / period_exact < 1.0          # measured 0.961
+    # the trailing foot's normal impulse at a MuJoCo strike (measured 0.05-0.06 N s)
     trailing = [e.trailing_impulse_ns[1] for e in _strikes(mj_plant)[3:]]
     assert 0.0 < min(trailing) and max(trailing) < 0.2, trailing
 
@@ -116,9 +116,9 @@ def _mujoco_angular_momentum(plant, point) -> float:
 def test_a_heel_strike_conserves_what_the_impact_map_says(plan):
     """The 4th strike: the exact impact map from MuJoCo's pre-impact state (the new foot's
     first contact) conserves the angular momentum about the new stance foot; MuJoCo's, once
-    its contact has settled, is within 2 % of it (measured +0.69 %, of which +0.47 % is S P_z /
-    L: the still-loaded trailing foot, a stride S behind, takes a normal impulse P_z ~ 0.05
-    N s that the rigid model does not)."""
+    its contact has settled, is within 2 % of it (measured +0.48 %, and S P_z / L = +0.49 %:
+    the still-loaded trailing foot, a stride S behind, takes a normal impulse P_z ~ 0.055 N s
+    that the rigid model does not)."""
     plant = make_plant(PlantConfig(engine="mujoco"))
     r = run_loop(plan, 4, plant=plant)               # ends at the 4th strike's report
     assert r.steps == 4 and not r.fell

@@ -64,7 +64,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from biped_controller.control.config import CONTROL_PERIOD_S
 from biped_controller.sim import sensors
-from biped_controller.sim.config import PlantConfig
+from biped_controller.sim.config import PlantConfig, mujoco_timesteps
 from biped_controller.sim.engines import make_plant
 from biped_controller.sim.pacing import PACES, PaceSchedule
 from biped_planner.checks import FieldError
@@ -207,6 +207,8 @@ class PlantNode(Node):
         #: the robot as the graph sees it: its /robot_description and its joints on the wire
         self.description = RobotDescription.of(self.config.robot)
         self.joints = self.description.joints
+        if self.config.engine == "mujoco":             # before any work: exit 2 if not
+            mujoco_timesteps(self.config, self.control_period_s, "control_period_s")
         self.plant = make_plant(self.config, params=self.description.params)
         self.started = False
         self.messages_sent = collections.Counter()         # per topic, what this node sent

@@ -9,7 +9,7 @@ from biped_planner.checks import FieldError
 from biped_planner.model.params import DEFAULT_ROBOT
 from biped_planner.settings import check_fields, setting
 
-__all__ = ["PlantConfig", "ENGINES"]
+__all__ = ["PlantConfig", "ENGINES", "mujoco_timesteps"]
 
 #: The plant's engines (``engine``).
 ENGINES = ("exact", "mujoco")
@@ -85,7 +85,7 @@ class PlantConfig:
 
     # ---- the MuJoCo engine (docs/control.md, "The MuJoCo engine": why these defaults)
     mujoco_timestep_s: float = setting(1e-4, "MuJoCo: the timestep of mj_step (s)", gt=0)
-    mujoco_solref: tuple = setting((2e-4, 1.0), "MuJoCo: contact solref (time constant s, "
+    mujoco_solref: tuple = setting((2e-4, 2.0), "MuJoCo: contact solref (time constant s, "
                                                 "damping ratio; MuJoCo raises the time "
                                                 "constant to 2 timesteps)", gt=0, length=2)
     mujoco_solimp: tuple = setting((0.9, 0.95, 1e-3, 0.5, 2.0),
@@ -123,3 +123,14 @@ class PlantConfig:
         if self.mujoco_solimp[0] >= 1 or self.mujoco_solimp[1] >= 1:
             raise FieldError(f"mujoco_solimp: dmin and dmax must be < 1, got "
                              f"{self.mujoco_solimp[:2]}")
+
+
+def mujoco_timesteps(config: PlantConfig, duration_s: float, name: str = "duration_s") -> int:
+    """How many MuJoCo timesteps make ``duration_s`` (FieldError naming ``name`` when the
+    timestep does not divide it: the MuJoCo clock only moves in whole timesteps)."""
+    h = config.mujoco_timestep_s
+    n = round(duration_s / h)
+    if abs(n * h - duration_s) > 1e-9 * max(1.0, duration_s):
+        raise FieldError(f"{name}: {duration_s:g} s is not a whole number of "
+                         f"mujoco_timestep_s ({h:g} s)")
+    return int(n)

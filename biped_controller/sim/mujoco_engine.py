@@ -47,7 +47,7 @@ from biped_planner.model.joints import (
 from biped_planner.model.params import RobotParams, load_robot
 
 from . import mjcf
-from .config import PlantConfig
+from .config import PlantConfig, mujoco_timesteps
 from .falls import fall_reason, fall_thresholds
 from .protocol import EVENTS_KEPT, PlantEvent, SensorState
 
@@ -184,7 +184,7 @@ class MujocoPlant:
         self._tau = actuated_to_physical(u_cmd, self.stance_leg)
         du_phys = actuated_to_physical(du, self.stance_leg)
         d.ctrl[:] = self._tau
-        n = int(round(duration_s / h))
+        n = mujoco_timesteps(cfg, duration_s)
         out: list[PlantEvent] = []
         k = 0
         while k < n or self._strike is not None:
