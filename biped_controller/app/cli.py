@@ -12,6 +12,7 @@ from pathlib import Path
 
 from biped_controller.app.demo import DemoConfig
 from biped_controller.control.config import MODES
+from biped_controller.sim.config import ENGINES
 from biped_controller.sim.pacing import PACES
 from biped_planner.checks import OneLineParser, arg_type, integer, number
 from biped_planner.gait import METHODS, TORSO_MODES, GaitSpec, PlannerOptions
@@ -254,14 +255,15 @@ def _cmd_demo(args) -> int:
                      replan_at_step=args.replan_at_step, eigenvalue=not args.no_eigenvalue,
                      bag_dir=None if args.no_bag else (args.bag or ""),
                      domain_id=args.domain_id, robot=args.robot, namespace=args.namespace,
-                     pace=args.pace)
+                     pace=args.pace, engine=args.engine)
     cfg.validated(robot)                             # bad input: exit 2 before anything starts
     if args.json:                                    # the results must not be lost at the end
         check_output_file("json", args.json)
     demo_environment()
     sys.stdout.write(f"biped demo: {cfg.robot}, {cfg.steps} steps, S = {cfg.stride_m} m, "
                      f"t_f = {cfg.period_s} s, link mass factors {[round(f, 3) for f in factors]}"
-                     + (f", push {cfg.push_ns} N s" if cfg.push_ns else "") + "\n")
+                     + (f", push {cfg.push_ns} N s" if cfg.push_ns else "")
+                     + (f", engine {cfg.engine}" if cfg.engine != "exact" else "") + "\n")
     try:
         result = run_demo(cfg, progress=lambda line: sys.stdout.write(line + "\n"))
     except RecorderDied as exc:                      # while starting: nothing was walked
@@ -415,6 +417,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pace", default=d.pace, choices=PACES,
                    help="fast: as fast as the loop goes (default); realtime: sim time held back "
                         "to wall time (what ros2 run and the launch file do)")
+    p.add_argument("--engine", default=d.engine, choices=ENGINES,
+                   help="the plant's engine: exact (the project's hybrid model, default) or "
+                        "mujoco (MuJoCo, stiff point-foot contacts; no step-map eigenvalue)")
     p.add_argument("--replan-stride", type=float, metavar="M", help="request this stride mid-walk")
     p.add_argument("--replan-at-step", type=int, default=d.replan_at_step)
     p.add_argument("--no-eigenvalue", action="store_true",

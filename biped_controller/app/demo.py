@@ -10,7 +10,9 @@ With a bag, the recorder runs in a child process (:mod:`biped_controller.app.rec
 and the start-up plan waits until it has matched every publisher.
 The plant's pace is ``DemoConfig.pace``: ``"fast"`` (the default, as fast as the loop goes) or
 ``"realtime"`` (sim time held back to wall time); the walk is the same
-(:mod:`biped_controller.sim.pacing`).
+(:mod:`biped_controller.sim.pacing`). Its engine is ``DemoConfig.engine`` (the plant node's
+``engine``: ``"exact"``, the default, or ``"mujoco"``). The eigenvalue is the exact engine's
+alone: with MuJoCo it is not estimated, and the summary says so (``step_map_skipped``).
 
 What ends a demo early, with the summary (and ``--json``) of what was walked:
 - a start-up plan that fails (a valid but infeasible gait): at once, with the planner's message
@@ -42,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from biped_controller.control.config import MODES, ControllerConfig
+from biped_controller.sim.config import ENGINES
 from biped_controller.sim.pacing import PACES
 from biped_planner import checks
 from biped_planner.fileio import write_text_atomic
@@ -105,6 +108,7 @@ class DemoConfig:
     probe_s: float = PROBE_S                  # look for another graph in the domain this long
     namespace: str = ""                       # the robot's nodes and topics under it ("": none)
     pace: str = "fast"                        # the plant's pace: fast or realtime (PACES)
+    engine: str = "exact"                     # the plant's engine: exact or mujoco (ENGINES)
     extra_plant_params: dict = field(default_factory=dict)
 
     @property
@@ -132,6 +136,7 @@ class DemoConfig:
         checks.number("probe_s", self.probe_s, ge=0)
         checks.ros_namespace("namespace", self.namespace)
         checks.one_of("pace", self.pace, PACES)
+        checks.one_of("engine", self.engine, ENGINES)
         return self
 
 
@@ -191,7 +196,15 @@ def run_demo(cfg: DemoConfig, progress=print) -> dict:
         result["analysis"] = {"dir": str(out), "steps": report["steps"],
                               "figures": report["figures"]}
         progress(f"analysis of the bag: {out}/report.md")
-    if cfg.eigenvalue and plan is not None:
+    if cfg.eigenvalue and plan is not None and cfg.engine != "exact":
+        # MuJoCo's step map has no usable finite-difference derivative: its strike lands on the
+        # timestep grid (0.1 ms) once the contact has settled, and a perturbed state is not in
+        # contact equilibrium. step_map_eigenvalue(plan_gait(), plant_config=PlantConfig(
+        # engine="mujoco"), eps=E) gave |lambda| 250, 3600, 163 at E = 1e-6, 1e-5, 1e-4 and a
+        # slipping perturbed step at 1e-3 and 1e-2 (exact engine: 0.41; 2026-12-24, 5-6 s each)
+        result["step_map_skipped"] = (f"not estimated with engine {cfg.engine} (the exact "
+                                      f"engine's alone)")
+    elif cfg.eigenvalue and plan is not None:
         from biped_controller.app.closed_loop import step_map_eigenvalue
 
         try:
@@ -345,7 +358,8 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
                         Parameter("push_time_s", value=float(cfg.push_time) if cfg.push_ns
                                   else -1.0),
                         Parameter("max_steps", value=int(cfg.steps)),
-                        Parameter("pace", value=str(cfg.pace))] + robot
+                        Parameter("pace", value=str(cfg.pace)),
+                        Parameter("engine", value=str(cfg.engine))] + robot
         plant_params += [Parameter(k, value=v) for k, v in cfg.extra_plant_params.items()]
         plant = PlantNode(context=context, cli_args=remaps, parameter_overrides=plant_params)
         # TF of the plant's joint states and contact (/tf, /tf_static: RViz, Foxglove, the bag)
@@ -515,7 +529,7 @@ def _summary(cfg: DemoConfig, planner, controller, plant, demo_sent, wall_s: flo
         "config": {"steps": cfg.steps, "stride_m": cfg.stride_m, "period_s": cfg.period_s,
                    "mass_factors": list(cfg.mass_factors), "push_ns": cfg.push_ns,
                    "push_time_s": cfg.push_time if cfg.push_ns else None, "mode": cfg.mode,
-                   "pace": cfg.pace},
+                   "pace": cfg.pace, "engine": cfg.engine},
     }
 
 
@@ -532,6 +546,8 @@ def summary_lines(r: dict) -> list[str]:
         lam = r["step_map_eigenvalue"]
         lines.append(f"step-to-step map, dominant |eigenvalue|: {lam:.3f}" if lam is not None
                      else f"step-to-step map: {r.get('step_map_error')}")
+    elif "step_map_skipped" in r:
+        lines.append(f"step-to-step map: {r['step_map_skipped']}")
     return lines
 
 
