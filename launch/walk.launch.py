@@ -4,7 +4,7 @@
                                                 [stride_m:=M] [period_s:=S] [mode:=phase-ct]
                                                 [mass_scale:=1.0] [push_ns:=0.0] [push_time_s:=-1.0]
                                                 [record:=false] [bag:=DIR] [namespace:=/robot1]
-                                                [pace:=realtime|fast]
+                                                [pace:=realtime|fast] [engine:=exact|mujoco]
     ros2 launch biped_locomotion walk.launch.py --show-args     # each argument described
 
 The arguments' defaults and descriptions come from the settings the nodes declare their
@@ -13,7 +13,8 @@ default): the robot's own default gait. The plant runs in lockstep with the cont
 (deterministic) and is the clock: the planner, the controller and the state publisher run on
 its /clock (their default). The planner plans at start-up, and the plant starts from that plan.
 pace (default realtime): the plant holds its sim time back to wall time; ``pace:=fast`` walks as
-fast as the processes go (the same walk).
+fast as the processes go (the same walk). engine (default exact): the plant's engine, the
+project's exact hybrid model or MuJoCo (``engine:=mujoco``).
 state_publisher_node publishes the robot's TF (/tf, /tf_static) from the plant's joint states,
 contact and /robot_description, for RViz's RobotModel and Foxglove's 3D panel. With record
 (the default: ``record:=false`` turns it off) recorder_node writes every topic of the robot to
@@ -76,6 +77,7 @@ ARGUMENTS = (
         "put the robot's nodes and topics (its /clock and TF too) under this namespace, e.g. "
         "/robot1; empty: none")),
     _from_setting("pace", PlantNodeSettings),
+    _from_setting("engine", PlantConfig),
 )
 
 
@@ -97,7 +99,8 @@ def _nodes(context):
         Node(executable="plant_node", name="plant", parameters=[{
             **robot, "mass_factors": factors, "inertia_factors": factors,
             "push_impulse_ns": float(value["push_ns"]),
-            "push_time_s": float(value["push_time_s"]), "pace": value["pace"]}], **common),
+            "push_time_s": float(value["push_time_s"]), "pace": value["pace"],
+            "engine": value["engine"]}], **common),
         Node(executable="state_publisher_node", name="state_publisher", **common),
     ]
     if value["record"].strip().lower() in ("true", "1", "yes"):

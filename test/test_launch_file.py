@@ -79,6 +79,8 @@ def test_every_launch_argument_is_described_with_the_settings_default(monkeypatc
 
     assert by_name["pace"]["default_value"] == PlantNodeSettings.pace == "realtime"
     assert "one of fast, realtime" in by_name["pace"]["description"]
+    assert by_name["engine"]["default_value"] == PlantConfig.engine == "exact"
+    assert "one of exact, mujoco" in by_name["engine"]["description"]
 
 
 def _check_parameters(nodes, ros, tmp_path, monkeypatch):
@@ -127,8 +129,29 @@ def test_launch_file_starts_installed_nodes_with_declared_parameters(monkeypatch
     planner = next(n for n in nodes if n.kwargs["executable"] == "planner_node")
     assert "stride_m" not in planner.kwargs["parameters"][0]       # the robot's default gait
     _check_parameters(nodes, ros, tmp_path, monkeypatch)
+    plant = next(n for n in nodes if n.kwargs["executable"] == "plant_node")
+    assert plant.kwargs["parameters"][0]["engine"] == "exact"
     _, nodes = _launch(monkeypatch, record="false")
     assert "recorder_node" not in {n.kwargs["executable"] for n in nodes}
+
+
+def test_launch_engine_reaches_the_plant(monkeypatch, tmp_path, ros):
+    """engine:=mujoco is the plant node's engine parameter (and the plant it builds)."""
+    from rclpy.parameter import Parameter
+
+    from biped_controller.nodes.plant_node import PlantNode
+    from biped_controller.sim.mujoco_engine import MujocoPlant
+
+    _, nodes = _launch(monkeypatch, engine="mujoco", record="false")
+    plant = next(n for n in nodes if n.kwargs["executable"] == "plant_node")
+    assert plant.kwargs["parameters"][0]["engine"] == "mujoco"
+    _check_parameters(nodes, ros, tmp_path, monkeypatch)
+    node = PlantNode(context=ros.context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in plant.kwargs["parameters"][0].items()])
+    try:
+        assert isinstance(node.plant, MujocoPlant)
+    finally:
+        node.destroy_node()
 
 
 def test_launch_namespace_moves_the_robot_with_its_clock_and_tf(monkeypatch, tmp_path, ros):
