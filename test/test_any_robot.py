@@ -15,7 +15,7 @@ from biped_controller.sim.exact_engine import ExactPlant
 from biped_planner.compiled import cached_functions
 from biped_planner.gait import GaitSpec
 from biped_planner.model.dynamics import BipedModel
-from biped_planner.model.params import Link, drawn_params, load_params
+from biped_planner.model.params import Link, drawn_params, load_params, shipped_robots
 from biped_planner.model.urdf import chain_urdf
 from biped_planner.planner import Planner
 
@@ -267,3 +267,28 @@ def test_rotor_inertia_costs_torque(plan):
     heavy = Planner(model=BipedModel(params)).plan(GaitSpec())
     assert heavy.success, heavy.message
     assert heavy.cost > plan.cost * 1.1
+
+
+@pytest.mark.parametrize("name", shipped_robots())
+def test_biped_model_mjcf_is_the_mujoco_plants_model_of_every_robot(name, tmp_path, capsys):
+    """``biped model --mjcf FILE`` writes the MJCF the MuJoCo plant builds for the robot: it
+    loads in MuJoCo (from the file and from its text) with the planar base's 3 dofs and the
+    4 leg hinges, and a motor on each hinge."""
+    import mujoco
+
+    from biped_controller.app.cli import main
+    from biped_controller.sim.mujoco_engine import MujocoPlant
+
+    path = tmp_path / "sub" / f"{name}.xml"                       # the folder is created
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")                           # a robot file's own warnings
+        assert main(["model", "--robot", name, "--mjcf", str(path)]) == 0
+        plant_mjcf = MujocoPlant(PlantConfig(robot=name)).mjcf
+    assert f"wrote {path}" in capsys.readouterr().out
+    text = path.read_text()
+    assert text == plant_mjcf
+    for m in (mujoco.MjModel.from_xml_path(str(path)), mujoco.MjModel.from_xml_string(text)):
+        assert (m.nq, m.nv, m.nu) == (7, 7, 4)
+        names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(m.nu)}
+        assert names == {"left_hip", "left_knee", "right_hip", "right_knee"}
+    assert sorted(p.name for p in path.parent.iterdir()) == [path.name]   # no temporary left

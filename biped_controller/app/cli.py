@@ -38,8 +38,21 @@ def _cmd_model(args) -> int:
     from biped_planner.model.dynamics import BipedModel
     from biped_planner.model.urdf import RobotDescription, chain_urdf, shipped_urdf_path
 
+    if args.mjcf:                                      # the output file: checked before the work
+        from biped_planner.fileio import check_output_file
+
+        check_output_file("mjcf", args.mjcf)
     description = RobotDescription.of(args.robot)      # a URDF robot's biped URDF: its own
     params = description.params
+    if args.mjcf:
+        from biped_controller.sim.config import PlantConfig
+        from biped_controller.sim.mjcf import mjcf_xml
+        from biped_planner.fileio import write_text_atomic
+
+        # the MuJoCo plant's own MJCF, its default contact settings (PlantConfig's mujoco_*)
+        write_text_atomic(args.mjcf, mjcf_xml(params, PlantConfig()))
+        sys.stdout.write(f"wrote {args.mjcf}\n")
+        return 0
     if args.urdf:
         sys.stdout.write(chain_urdf(params) if args.urdf == "chain" else description.urdf_text)
         return 0
@@ -352,9 +365,15 @@ def build_parser() -> argparse.ArgumentParser:
                      "(Tsujita, Tsuchiya & Kawano 1999) on ROS 2.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("model", help="print the robot model (Table 1) or its URDF")
+    p = sub.add_parser("model", help="print the robot model (Table 1) or its URDF, or write its "
+                       "MuJoCo MJCF")
     _add_robot_argument(p)
-    p.add_argument("--urdf", choices=["chain", "biped"], help="print a URDF instead of the summary")
+    out = p.add_mutually_exclusive_group()
+    out.add_argument("--urdf", choices=["chain", "biped"],
+                     help="print a URDF instead of the summary")
+    out.add_argument("--mjcf", metavar="FILE",
+                     help="write the MJCF the MuJoCo plant (--engine mujoco) builds for the "
+                          "robot, with the default contact settings (mujoco.viewer, simulate)")
     p.set_defaults(func=_cmd_model)
 
     p = sub.add_parser("plan", help="plan one optimal step (the paper's method)")
