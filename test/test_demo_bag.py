@@ -124,6 +124,45 @@ def test_ctrl_c_mid_walk_finishes_the_bag(tmp_path, domain):
         os.killpg(p.pid, 0)
 
 
+@pytest.mark.slow
+def test_biped_demo_engine_mujoco_walks_and_its_bag_is_analysed(tmp_path, domain):
+    """`biped demo --engine mujoco`: the plant node walks MuJoCo's plant 20 steps, the summary
+    says the step-map eigenvalue was not estimated, and `biped analyze` reads the bag.
+    Measured 2026-12-24 on the 2 cores, loaded by other jobs: the test 35 s; the command
+    27-28 s (its 4 s look for another graph, the 20-step walk 15-17 s, then its own analysis;
+    the exact engine's command under the same load 31.5 s, its walk 20 s), `biped analyze`
+    4.5 s."""
+    import json
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    bag, summary = tmp_path / "bag", tmp_path / "demo.json"
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "demo", "--engine",
+                        "mujoco", "--steps", "20", "--bag", str(bag), "--json", str(summary)],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path,
+                       env=ros_env(domain))
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "step-to-step map: not estimated with engine mujoco" in r.stdout, r.stdout[-2000:]
+    result = json.loads(summary.read_text())
+    assert result["steps_walked"] == 20 and not result["fell"], result["fall_reason"]
+    assert result["config"]["engine"] == "mujoco" and "step_map_eigenvalue" not in result
+    # MuJoCo's plant walked: its steps after the first last 0.577-0.588 s (measured; the exact
+    # engine's 0.598 s, to 1e-3 s), at the plan's stride (measured 0.20015-0.20019 m)
+    periods = np.diff(result["step_times_s"])
+    assert len(periods) == 19 and periods.max() < 0.593, periods
+    np.testing.assert_allclose(np.diff(result["footholds_m"]), result["config"]["stride_m"],
+                               atol=6e-4)
+    out = tmp_path / "analysis"
+    a = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "analyze", str(bag),
+                        "--out", str(out)], capture_output=True, text=True, timeout=300,
+                       cwd=tmp_path)
+    assert a.returncode == 0, a.stdout + a.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["steps"] == 20 and (out / "report.md").stat().st_size > 0
+
+
 
 def test_every_stamp_of_the_demo_bag_is_sim_time(demo_run):
     """One time base (issue 11): every header stamp the nodes write equals the last /clock
