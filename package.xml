@@ -25,7 +25,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- pinocchio's URDF reader, for a robot given as a URDF (biped_planner/model/urdf_read.py) -->
   <exec_depend>pinocchio</exec_depend>
-  <!-- casadi, mcap and mcap-ros2-support have no rosdep key: the README's "On a full ROS 2
+  <!-- casadi, mcap and mcap-ros2-support have no rosdep key, nor has mujoco (the plant's
+       second engine, engine: mujoco; imported only then): the README's "On a full ROS 2
        install" says how to install them with pip -->
 
   <test_depend>python3-pytest</test_depend>

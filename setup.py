@@ -79,8 +79,9 @@ setup(
         "mcap-ros2-support",
         "matplotlib",
     ],
-    # a robot given as a URDF is read with pinocchio's URDF parser (imported only then)
-    extras_require={"urdf": ["pin"]},
+    # a robot given as a URDF is read with pinocchio's URDF parser, the plant's engine mujoco
+    # is MuJoCo (each imported only then)
+    extras_require={"urdf": ["pin"], "mujoco": ["mujoco==4.0.1"]},
     zip_safe=False,
     entry_points={"console_scripts": CONSOLE_SCRIPTS},
 )
