@@ -220,6 +220,12 @@ def _cmd_bench(args) -> int:
         res = bench_memory(args.bag, steps=args.steps if args.steps is not None
                            else DEFAULT_STEPS, print_fn=say)
         return 0 if res["analyze_rc"] == 0 else 1
+    if args.what == "engines":
+        from biped_controller.app.bench.engines import bench_engines
+
+        bench_engines(steps=args.steps if args.steps is not None else 20, out=say,
+                      plot=args.plot)
+        return 0
     if args.what == "profile":
         from biped_controller.app.bench.profile import bench_profile
 
@@ -371,7 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks that print measured figures")
     p.add_argument("what", choices=["planner", "loop", "profile", "recorder", "replay",
-                                    "memory"])
+                                    "memory", "engines"])
     _add_robot_argument(p)                          # planner: the robot planned for
     p.add_argument("--bag", metavar="BAG",
                    help="replay: the bag (folder or .mcap) to replay; memory: the bag to analyse "
@@ -386,8 +392,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=arg_type(integer, int, ge=1), default=5,
                    help="planner, replay: runs per figure")
     p.add_argument("--steps", type=arg_type(integer, int, ge=1), default=None,
-                   help="loop, profile: steps to walk (default 10); memory: steps of the "
-                        "recorded walk (default 200)")
+                   help="loop, profile: steps to walk (default 10); engines: steps each "
+                        "engine walks (default 20, at least 4); memory: steps of the recorded "
+                        "walk (default 200)")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="engines: draw the step periods and the momentum mismatch per strike "
+                        "there")
     p.add_argument("--walk-steps", type=arg_type(integer, int, ge=1), default=None, metavar="N",
                    help="memory: instead, the resident set of 'biped demo --steps N --no-bag' "
                         "after warm-up, at the end and its growth per 1000 steps")

@@ -1,2 +1,2 @@
-"""``biped bench planner|loop|recorder|replay``: commands that print measured figures, one
-module each."""
+"""``biped bench planner|loop|profile|recorder|replay|memory|engines``: commands that print
+measured figures, one module each."""
