@@ -16,6 +16,7 @@ ROWS = ("steps walked", "step period (s)", "stride (m)", "speed (m/s)",
         "RMS tracking error, swing_knee", "minimum stance normal force (N)",
         "  of those periods, ending with the stance foot off the floor",
         "  the stance foot's highest then", "peak |torque| (N m)", "L about the new foot",
+        "  the same, with the new foot's velocity", "new stance foot's vertical velocity",
         "wall time of the walk (s)", "real-time factor")
 
 
@@ -50,6 +51,9 @@ def test_bench_engines_prints_every_row_and_draws_the_figure(run):
             assert math.isfinite(fig[key]) and fig[key] > 0, (engine, key)
         assert fig["cot_motor"] < fig["cot_positive"] < fig["cot_absolute"], engine
     assert len(result["mujoco"]["momentum_mismatch"]) == 4
+    assert len(result["mujoco"]["momentum_mismatch_moving_foot"]) == 4
+    assert result["mujoco"]["strike_foot_velocity_mps"].shape == (4, 2)
+    assert np.all(result["exact"]["strike_foot_velocity_mps"] == 0)       # pinned
     assert len(result["exact"]["momentum_mismatch"]) == 0
     plan, exact = result["plan"], result["exact"]
     # the exact engine walks the plan: measured 0.28 % shorter steps, CoT 0.3 % above the plan's

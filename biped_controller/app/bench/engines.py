@@ -48,7 +48,9 @@ Figures (a third column, ``plan``, gives the plan's own where it has one):
   angular momentum about the new stance foot (``model.angular_momentum``, chain pinned there)
   of MuJoCo's post-strike state (when the strike is reported, contact settled) against that
   prediction: (L_mujoco - L_exact) / |L_exact|, mean and range over the strikes. The exact
-  engine's is 0 by construction ("-").
+  engine's is 0 by construction ("-"). MuJoCo's chain coordinates take the new foot at rest;
+  the same ratio with its velocity at the report counted (the foot site's, MuJoCo's
+  ``mj_objectVelocity``) follows, and that velocity's vertical part (mm/s, + up).
 * wall time (s) of the plain walk and its real-time factor (sim time / wall time).
 
 Then the date, the machine (CPU model, cores) and the versions. With ``plot``, a PNG of the
@@ -90,6 +92,9 @@ class EngineWalk:
     work_at_strike_j: dict              #: kind -> [cumulative work at each strike]
     strikes: list = field(default_factory=list)    #: the heel-strike PlantEvents
     momentum_mismatch: list = field(default_factory=list)   #: per strike (fraction); MuJoCo
+    #: the same with the new foot's velocity at the report counted (fraction); MuJoCo
+    momentum_mismatch_moving_foot: list = field(default_factory=list)
+    strike_foot_velocity_mps: list = field(default_factory=list)   #: (x, z) at each strike
 
 
 def _linear_integrals(a, b) -> tuple[np.ndarray, np.ndarray]:
@@ -141,6 +146,7 @@ class _Sampled:
         self.min_normal_force_n = math.inf
         self.peak_torque_nm = 0.0
         self.strikes = []
+        self.strike_foot_velocity_mps = []   # the new stance foot's (x, z) at each strike
         self.periods = 0                    # control periods sampled (not ending at a strike)
         self.off_ground = 0                 # of those, ending with the stance foot off the ground
         self.off_ground_max_height_m = 0.0
@@ -171,6 +177,7 @@ class _Sampled:
                 self.off_ground_max_height_m = max(self.off_ground_max_height_m,
                                                    float(s.points[1, 0]))
         for ev in strikes:
+            self.strike_foot_velocity_mps.append(stance_foot_velocity(p))
             _, pos, absolute = impulse_work(ev.joint_impulse_nms, ev.qd_minus, ev.qd_plus)
             self.work_j["impulse_positive"] += pos
             self.work_j["impulse_absolute"] += absolute
@@ -180,19 +187,35 @@ class _Sampled:
         return events
 
 
-def momentum_mismatch(model, ev) -> float:
+def stance_foot_velocity(plant) -> np.ndarray:
+    """World velocity (x, z; m/s) of the stance foot now: MuJoCo's foot site's (from the
+    plant's ``mj``/``data``, after its advance's ``mj_forward``); zero for the exact engine (its
+    stance foot is pinned)."""
+    if not hasattr(plant, "data"):
+        return np.zeros(2)
+    import mujoco
+
+    site = mujoco.mj_name2id(plant.mj, mujoco.mjtObj.mjOBJ_SITE, f"{plant.stance_leg}_foot")
+    v = np.zeros(6)
+    mujoco.mj_objectVelocity(plant.mj, plant.data, mujoco.mjtObj.mjOBJ_SITE, site, v, 0)
+    return np.array([v[3], v[5]])                    # [angular (3), linear (3)], world frame
+
+
+def momentum_mismatch(model, ev, foot_velocity_mps=(0.0, 0.0)) -> float:
     """(L_engine - L_exact) / |L_exact| of heel strike ``ev``: the angular momentum about the
     new stance foot of the event's post-strike state against the exact impact map's from its
-    pre-impact state and joint impulses (module docstring)."""
+    pre-impact state and joint impulses (module docstring). The post-strike state's chain
+    coordinates take the new foot at rest; ``foot_velocity_mps`` (x, z) is its velocity then,
+    added as the chain base's (about the point where the foot is now)."""
     q_plus, qd_plus, *_ = model.impact_map(ev.q_minus, ev.qd_minus, ev.joint_impulse_nms)
 
-    def about_new_foot(q, qd):
+    def about_new_foot(q, qd, base=(0.0, 0.0)):
         qe = np.concatenate([[0.0, 0.0], np.asarray(q, float).ravel()])
-        qde = np.concatenate([[0.0, 0.0], np.asarray(qd, float).ravel()])
+        qde = np.concatenate([np.asarray(base, float), np.asarray(qd, float).ravel()])
         return float(model.angular_momentum(qe, qde, np.zeros(2)))
 
     exact = about_new_foot(q_plus, qd_plus)
-    return (about_new_foot(ev.q_plus, ev.qd_plus) - exact) / abs(exact)
+    return (about_new_foot(ev.q_plus, ev.qd_plus, foot_velocity_mps) - exact) / abs(exact)
 
 
 def walk_engine(plan, engine: str, steps: int) -> EngineWalk:
@@ -214,9 +237,13 @@ def walk_engine(plan, engine: str, steps: int) -> EngineWalk:
                       peak_torque_nm=sampled.peak_torque_nm,
                       off_ground=(sampled.off_ground, sampled.periods,
                                   sampled.off_ground_max_height_m),
-                      work_at_strike_j=sampled.work_at_strike_j, strikes=sampled.strikes)
+                      work_at_strike_j=sampled.work_at_strike_j, strikes=sampled.strikes,
+                      strike_foot_velocity_mps=sampled.strike_foot_velocity_mps)
     if engine != "exact":
         walk.momentum_mismatch = [momentum_mismatch(sampled.model, ev) for ev in sampled.strikes]
+        walk.momentum_mismatch_moving_foot = [
+            momentum_mismatch(sampled.model, ev, v)
+            for ev, v in zip(sampled.strikes, sampled.strike_foot_velocity_mps, strict=True)]
     return walk
 
 
@@ -286,6 +313,10 @@ def _walk_figures(walk: EngineWalk, model) -> dict:
                real_time_factor=r.sim_time_s / walk.wall_time_s if walk.wall_time_s else math.nan,
                steps=r.steps, fell=r.fell, fall_reason=r.fall_reason,
                momentum_mismatch=np.asarray(walk.momentum_mismatch, float),
+               momentum_mismatch_moving_foot=np.asarray(walk.momentum_mismatch_moving_foot,
+                                                        float),
+               strike_foot_velocity_mps=np.asarray(walk.strike_foot_velocity_mps,
+                                                   float).reshape(-1, 2),
                same_walk=walk.same_walk)
     return fig
 
@@ -309,6 +340,15 @@ def machine_line(today: datetime.date | None = None) -> str:
             versions.append(f"{name} not installed")
     return (f"{(today or datetime.date.today()).isoformat()}, {cpu} ({os.cpu_count()} cores), "
             + ", ".join(versions))
+
+
+def _spread(values, fmt: str) -> str:
+    """``mean [min, max]`` of ``values`` ('n/a' if none)."""
+    values = np.asarray(values, float)
+    if not values.size:
+        return "n/a"
+    return (f"{format(values.mean(), fmt)} [{format(values.min(), fmt)}, "
+            f"{format(values.max(), fmt)}]")
 
 
 def _f(value, fmt: str) -> str:
@@ -374,9 +414,10 @@ def _print_table(figures: dict, steps: int, out, joint_names) -> None:
     line("", [*ENGINES, "plan"])
     line("steps walked", [f"{c['steps']}" + (f" (fell: {c['fall_reason']})" if c["fell"] else "")
                           for c in cols] + ["-"])
-    row(f"step period (s), mean of steps {k + 1}-{steps}", "period_s", ".4f")
-    row(f"stride (m), mean of steps {k + 1}-{steps}", "stride_m", ".4f")
-    row(f"speed (m/s), steps {k + 1}-{steps}", "speed_mps", ".4f")
+    settled = f"step {steps}" if steps == k + 1 else f"steps {k + 1}-{steps}"
+    row(f"step period (s), mean of {settled}", "period_s", ".4f")
+    row(f"stride (m), mean of {settled}", "stride_m", ".4f")
+    row(f"speed (m/s), {settled}", "speed_mps", ".4f")
     row("cost of transport: motors' positive work (biped analyze's)", "cot_motor", ".4f")
     row("cost of transport: + joint impulses' positive work", "cot_positive", ".4f")
     row("cost of transport: |work| of motors and joint impulses", "cot_absolute", ".4f")
@@ -391,10 +432,12 @@ def _print_table(figures: dict, steps: int, out, joint_names) -> None:
          [f"{1e6 * c['off_ground'][2]:.1f}" if c["off_ground"][0] else "-" for c in cols]
          + ["-"])
     row("peak |torque| (N m)", "peak_torque_nm", ".2f")
-    mm = cols[1]["momentum_mismatch"]
     line("L about the new foot, (mujoco - map) / |map| (%): mean [min, max]",
-         ["-", f"{100 * mm.mean():+.3f} [{100 * mm.min():+.3f}, {100 * mm.max():+.3f}]"
-          if mm.size else "n/a", "-"])
+         ["-", _spread(100 * cols[1]["momentum_mismatch"], "+.3f"), "-"])
+    line("  the same, with the new foot's velocity at the report counted",
+         ["-", _spread(100 * cols[1]["momentum_mismatch_moving_foot"], "+.3f"), "-"])
+    line("new stance foot's vertical velocity at the report (mm/s)",
+         ["-", _spread(1e3 * cols[1]["strike_foot_velocity_mps"][:, 1], "+.1f"), "-"])
     row("wall time of the walk (s)", "wall_time_s", ".2f", plan_value=False)
     row("real-time factor (sim time / wall time)", "real_time_factor", ".1f", plan_value=False)
     for engine, c in zip(ENGINES, cols, strict=True):
@@ -407,6 +450,7 @@ def draw_plot(path, plan, walks: dict) -> Path:
     MuJoCo strikes' angular-momentum mismatch (%) against the exact impact map."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     fig = Figure(figsize=(8.0, 6.0))
     FigureCanvasAgg(fig)
@@ -422,13 +466,17 @@ def draw_plot(path, plan, walks: dict) -> Path:
     top.legend(fontsize=8)
     top.set_title("The default gait in both engines")
     mm = 100 * np.asarray(walks["mujoco"].momentum_mismatch, float)
+    moving = 100 * np.asarray(walks["mujoco"].momentum_mismatch_moving_foot, float)
     bottom.plot(np.arange(1, len(mm) + 1), mm, "o-", ms=3, color=colors["mujoco"],
-                label="mujoco")
+                label="mujoco (chain state: new foot at rest)")
+    bottom.plot(np.arange(1, len(moving) + 1), moving, "s--", ms=3, color=colors["mujoco"],
+                alpha=0.6, label="mujoco, the new foot's velocity counted")
     bottom.axhline(0.0, color=colors["exact"], lw=0.8, label="exact (0 by construction)")
     bottom.set_xlabel("step (heel strike k)")
     bottom.set_ylabel("(L_mujoco - L_map) / |L_map| (%)")
     bottom.set_title("Angular momentum about the new stance foot after each strike", fontsize=10)
     bottom.legend(fontsize=8)
+    bottom.xaxis.set_major_locator(MaxNLocator(integer=True))
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
