@@ -142,3 +142,17 @@ def test_mujoco_walks_20_steps_with_every_link_off_by(plan, factor):
     r = run_loop(plan, 20, PlantConfig(engine="mujoco", mass_factors=(factor,) * 5,
                                        inertia_factors=(factor,) * 5))
     assert not r.fell and r.steps == 20, r.fall_reason
+
+
+def test_the_fast_path_walks_the_same_walk_to_the_bit(plan, monkeypatch):
+    """A quiet control period in one mj_step call, or one timestep at a time: the same 6 steps
+    (step times and footholds equal as floats; measured so, 2026-12-24, and 1.9x faster)."""
+    from biped_controller.sim.mujoco_engine import MujocoPlant
+
+    walks = {}
+    for fast in (False, True):
+        monkeypatch.setattr(MujocoPlant, "fast_path", fast)
+        walks[fast] = run_loop(plan, 6, PlantConfig(engine="mujoco"))
+    assert walks[True].steps == walks[False].steps == 6
+    assert walks[True].step_times == walks[False].step_times
+    assert walks[True].footholds_m == walks[False].footholds_m

@@ -54,6 +54,8 @@ from .protocol import EVENTS_KEPT, PlantEvent, SensorState
 __all__ = ["MujocoPlant", "chain_map"]
 
 _ROWS = [0, 1, 3, 4]            # physical_matrix rows of left_hip, left_knee, right_hip, right_knee
+#: What the fast path saves to step back (MuJoCo's whole integration state).
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 def chain_map(stance_leg: str) -> np.ndarray:
@@ -70,6 +72,12 @@ _G_INV = {leg: np.linalg.inv(g) for leg, g in _G.items()}
 
 class MujocoPlant:
     """The simulated biped in MuJoCo (see the module docstring)."""
+
+    #: Take a quiet control period in one mj_step call (:meth:`_fast_block`); False: always
+    #: one timestep at a time (the same walk: test/test_mujoco_engine.py).
+    fast_path: bool = True
+    #: The fast path needs the swing foot this far above the floor (m).
+    fast_path_clearance_m: float = 1e-3
 
     def __init__(self, config: PlantConfig | None = None, params: RobotParams | None = None):
         self.config = config if config is not None else PlantConfig()
@@ -104,6 +112,7 @@ class MujocoPlant:
                                    th["knee_min_height_m"], th["knee_min_height_m"]])
         self._rate_max = th["max_joint_rate_radps"]
         self._jac = np.zeros((3, m.nv))
+        self._saved = np.zeros(mujoco.mj_stateSize(m, _STATE))
         self._force6 = np.zeros(6)
         self._acc6 = np.zeros(6)
         self.reset(np.zeros(5), np.zeros(5))
@@ -186,7 +195,7 @@ class MujocoPlant:
         d.ctrl[:] = self._tau
         n = mujoco_timesteps(cfg, duration_s)
         out: list[PlantEvent] = []
-        k = 0
+        k = n if n and self._fast_block(n) else 0
         while k < n or self._strike is not None:
             mujoco.mj_step1(m, d)
             t = self.t
@@ -221,11 +230,50 @@ class MujocoPlant:
         self._read_state()
         self.u_applied = actuated_to_chain(self._tau, self.stance_leg)
         if not self.fallen:
-            reason = self._pose_fall()
+            reason = self._contact_fall() or self._pose_fall()
             if reason:
                 out.append(self._fall(reason))
         self.events.extend(out)
         return out
+
+    def _fast_block(self, n: int) -> bool:
+        """The fast path: the n timesteps of a period in one ``mj_step`` call when nothing can
+        happen inside it: no strike in progress, no impulse pulse, no push due, and the swing
+        foot at least :attr:`fast_path_clearance_m` above the floor at the start and at the end
+        (an event needs the foot on the floor, and to dip there and back within one period it
+        would need thousands of m/s^2). If the end fails that, the state is put back and the
+        caller steps one timestep at a time. Falls are then checked at the period's end (the
+        caller's last check), not at each timestep. True when the n timesteps were taken."""
+        cfg = self.config
+        if (not self.fast_path or self._strike is not None or self._pulse_steps > 0
+                or (not self._push_done
+                    and cfg.push_time_s < self.t + (n + 0.5) * self.timestep_s)):
+            return False
+        swing_foot = self._site[f"{other_leg(self.stance_leg)}_foot"]
+        clear = self.fast_path_clearance_m
+        m, d = self.mj, self.data
+        if d.site_xpos[swing_foot, 2] <= clear:
+            return False
+        mujoco.mj_getState(m, d, self._saved, _STATE)
+        d.qfrc_applied[3:7] = 0.0
+        mujoco.mj_step(m, d, n)
+        mujoco.mj_kinematics(m, d)
+        if d.site_xpos[swing_foot, 2] <= clear:
+            mujoco.mj_setState(m, d, self._saved, _STATE)
+            return False
+        self._steps += n
+        self.t = self._t0 + self._steps * self.timestep_s
+        return True
+
+    def _contact_fall(self) -> str:
+        """'knee on the ground' / 'torso on the ground' if such a geom touches the floor in
+        the current contacts ('' if none)."""
+        d = self.data
+        for g1, g2 in d.contact.geom[:d.ncon]:
+            other = g2 if g1 == self._floor else g1
+            if other in self._fall_geoms:
+                return self._fall_geoms[other]
+        return ""
 
     def _check(self, du, du_phys):
         """After mj_step1: a fall, or the start of a heel strike (returns a fall event or
