@@ -156,3 +156,66 @@ def test_the_fast_path_walks_the_same_walk_to_the_bit(plan, monkeypatch):
     assert walks[True].steps == walks[False].steps == 6
     assert walks[True].step_times == walks[False].step_times
     assert walks[True].footholds_m == walks[False].footholds_m
+
+
+def test_both_engines_sense_the_same_robot(plan):
+    """20 ms from the plan's start with the controller's first command held: the sensors of both
+    engines (free functions of their SensorState) agree. Measured 2026-12-24: ground force
+    within 0.006 N, specific force 1e-3 m/s^2, points 1e-5 m, energy 1e-5 relative."""
+    from biped_controller.app.closed_loop import start_state
+    from biped_controller.control.law import WalkingController
+    from biped_controller.sim import sensors
+
+    q0, qd0 = start_state(plan)
+    ctl = WalkingController(plan.evaluator().model, plan)
+    ctl.start_step(0.0, q0, qd0, 0)
+    out = ctl.compute(0.0, q0, qd0)
+    seen = {}
+    for engine in ("exact", "mujoco"):
+        plant = make_plant(PlantConfig(engine=engine))
+        plant.reset(q0, qd0, "left")
+        for _ in range(20):
+            assert plant.advance(out.u, out.du_switch, 1e-3) == []
+        s = plant.sensor_state()
+        seen[engine] = (sensors.contact_state(s), sensors.imu(s), sensors.points(s),
+                        plant.energy(), sensors.physical_joint_state(s))
+    (c_ex, i_ex, p_ex, e_ex, j_ex), (c_mj, i_mj, p_mj, e_mj, j_mj) = seen["exact"], seen["mujoco"]
+    np.testing.assert_allclose(c_mj["ground_force_n"], c_ex["ground_force_n"], atol=0.02)
+    assert (c_mj["left"], c_mj["right"]) == (c_ex["left"], c_ex["right"]) == (True, False)
+    np.testing.assert_allclose(i_mj["specific_force_mps2"], i_ex["specific_force_mps2"],
+                               atol=3e-3)
+    assert i_mj["pitch_rad"] == pytest.approx(i_ex["pitch_rad"], abs=3e-4)
+    for name, xz in p_ex.items():
+        np.testing.assert_allclose(p_mj[name], xz, atol=5e-5, err_msg=name)
+    assert e_mj == pytest.approx(e_ex, rel=5e-5)
+    np.testing.assert_allclose(j_mj[3], j_ex[3], atol=1e-12)       # the same applied torques
+
+
+def test_mujoco_falls_are_named(plan):
+    """A fall is one of FALL_REASONS: the robot started leaning far forward with its swing leg
+    back falls, and the plant stops there."""
+    from biped_controller.sim.protocol import FALL_REASONS
+
+    plant = make_plant(PlantConfig(engine="mujoco"))
+    plant.reset(np.array([0.6, 0.0, 0.0, -0.3, 0.0]), np.zeros(5), "left")
+    events = []
+    for _ in range(3000):
+        events += plant.advance(np.zeros(4), None, 1e-3)
+        if plant.fallen:
+            break
+    assert plant.fallen and plant.fall_reason in FALL_REASONS, plant.fall_reason
+    assert events[-1].kind == "fall" and events[-1].reason == plant.fall_reason
+    t = plant.t
+    assert plant.advance(np.zeros(4), None, 1e-3) == [] and plant.t == t
+
+
+def test_mujoco_spread_impulses_stay_within_the_effort_limit(plan):
+    """With impulse_spread_s the joint impulses go out as torque pulses du / T clipped to the
+    limit (no unlimited 2-timestep pulse): the strike says so."""
+    plant = make_plant(PlantConfig(engine="mujoco", impulse_spread_s=0.004))
+    run_loop(plan, 2, plant=plant)
+    ev = _strikes(plant)[0]
+    assert ev.pulse_duration_s == pytest.approx(0.004)
+    assert np.all(ev.joint_impulse_nms == 0.0)
+    assert np.any(ev.commanded_joint_impulse_nms != 0.0)
+    assert np.all(np.abs(ev.pulse_torque_nm) > 0)

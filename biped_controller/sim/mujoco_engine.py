@@ -343,6 +343,7 @@ class MujocoPlant:
             self._pulse_limited = False
         self._pulse = du_phys / (steps * self.timestep_s)
         self._pulse_steps = steps
+        self._strike["pulse_s"] = steps * self.timestep_s
 
     def _settle(self):
         """After a timestep of a strike in progress: accumulate the feet's ground impulses;
@@ -365,7 +366,7 @@ class MujocoPlant:
         self.stance_foot_x = float(self._foot(swing)[0])
         self._touchdown_x = self.stance_foot_x
         self._read_state()
-        T = self._pulse_steps * self.timestep_s if self._pulse_limited else 0.0
+        T = st["pulse_s"] if self._pulse_limited else 0.0
         return PlantEvent(
             "heel_strike", self.t, self.step_index, self.stance_leg,
             ground_impulse_ns=st["impulse"].copy(), trailing_impulse_ns=st["trailing"].copy(),
@@ -374,7 +375,7 @@ class MujocoPlant:
             commanded_joint_impulse_nms=st["du"], q_minus=st["q_minus"],
             qd_minus=st["qd_minus"], q_plus=self.q.copy(), qd_plus=self.qd.copy(),
             swing_foot_height_m=st["height"],
-            pulse_torque_nm=(actuated_to_chain(self._pulse, self.stance_leg)
+            pulse_torque_nm=(self.saturate(actuated_to_chain(self._pulse, self.stance_leg))
                              if self._pulse_limited else None),
             pulse_duration_s=T)
 
@@ -420,6 +421,7 @@ class MujocoPlant:
                                             strict=True)):
             site = "hip" if i == 2 else name if leg is None else leg + name
             pts[:, i] = x[s[site], [0, 2]] - off
+        mujoco.mj_rnePostConstraint(m, d)            # cacc (mj_forward leaves it stale)
         mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_SITE, s["torso_com"],
                                      self._acc6, 0)
         g = self.params.gravity_mps2
