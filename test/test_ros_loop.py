@@ -220,7 +220,7 @@ def test_bench_profile_prints_where_a_tick_goes(domain):
     for label, us in parts.items():
         assert np.isfinite(us) and us > 0 and f"{label + ':':<60} {us:6.1f}" in text, label
     assert parts["plant: command callback (all below)"] >= (
-        parts["plant: integration (Plant.advance)"]
+        parts["plant: integration (ExactPlant.advance)"]
         + parts["plant: publish the state (5 messages)"])
     assert r["demo"]["wall_us_per_tick"] > parts["controller: state callback (all below)"]
     floor = r["floor"]["wall_us_per_tick"]
