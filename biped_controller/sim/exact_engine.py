@@ -26,7 +26,6 @@ foot, which sits at ``(stance_foot_x, 0)`` in the world.
 """
 from __future__ import annotations
 
-import collections
 import functools
 import math
 from typing import Optional
@@ -47,7 +46,7 @@ from biped_planner.model.params import RobotParams, load_robot
 
 from .config import PlantConfig
 from .falls import fall_reason, fall_thresholds
-from .protocol import EVENTS_KEPT, PlantEvent, SensorState
+from .protocol import PlantBase, PlantEvent, SensorState
 
 __all__ = ["ExactPlant"]
 
@@ -164,7 +163,7 @@ def _col(y) -> np.ndarray:
     return np.asarray(y, dtype=float).reshape(-1)
 
 
-class ExactPlant:
+class ExactPlant(PlantBase):
     """The simulated biped, exact engine. State: chain coordinates ``q``, ``qd`` of the current
     stance leg."""
 
@@ -212,19 +211,9 @@ class ExactPlant:
 
     def reset(self, q, qd, stance_leg: str = "left", t_s: float = 0.0):
         """Start from chain state (q, qd) with ``stance_leg`` on the ground at world x = 0."""
-        other_leg(stance_leg)  # validates
+        self._reset_walk(stance_leg, t_s)
         self.q = np.asarray(q, dtype=float).reshape(5).copy()
         self.qd = np.asarray(qd, dtype=float).reshape(5).copy()
-        self.stance_leg = stance_leg
-        self.step_index = 0
-        self.t = float(t_s)
-        self.fallen = False
-        self.fall_reason = ""
-        self.stance_foot_x = 0.0
-        self.u_applied = np.zeros(4)
-        #: the latest EVENTS_KEPT events, oldest first (a long walk's memory stays bounded)
-        self.events: collections.deque[PlantEvent] = collections.deque(maxlen=EVENTS_KEPT)
-        self._push_done = self.config.push_time_s < 0 or self.config.push_impulse_ns == 0.0
         self._pulse = np.zeros(4)
         self._pulse_end = -math.inf
         s = self._sensor_values(np.zeros(4))
@@ -236,11 +225,6 @@ class ExactPlant:
     def ground_force(self) -> np.ndarray:
         """Force of the ground on the stance foot [x, z] (N) at the last substep end."""
         return np.array([self._force_x, self._force_z])
-
-    def saturate(self, u) -> np.ndarray:
-        """Torques clipped to the effort limit (both signs)."""
-        lim = self.effort_limit_nm
-        return np.minimum(np.maximum(np.asarray(u, dtype=float).reshape(4), -lim), lim)
 
     def advance(self, u, du_switch, duration_s: float) -> list[PlantEvent]:
         """Integrate for ``duration_s`` with torques ``u`` (4, saturated at the effort limit)
@@ -356,11 +340,6 @@ class ExactPlant:
         return fall_reason(self.fall_thresholds, col[_QD], col[_HIPZ], col[_HEADZ],
                            (col[_SKNZ], col[_WKNZ]), force=col[_FX:_FZ + 1],
                            mu=self.config.mu) or "solver divergence"
-
-    def _fall(self, reason: str, **extra) -> PlantEvent:
-        self.fallen = True
-        self.fall_reason = reason
-        return PlantEvent("fall", self.t, self.step_index, self.stance_leg, reason=reason, **extra)
 
     def _locate(self, q0, qd0, u, dt, z0, z1):
         """Illinois method for the swing-foot crossing in a substep of length dt."""

@@ -29,7 +29,6 @@ linear map of the last five (:func:`chain_map`), the stance foot's world positio
 """
 from __future__ import annotations
 
-import collections
 import math
 
 import mujoco
@@ -49,7 +48,7 @@ from biped_planner.model.params import RobotParams, load_robot
 from . import mjcf
 from .config import PlantConfig, mujoco_timesteps
 from .falls import fall_reason, fall_thresholds
-from .protocol import EVENTS_KEPT, PlantEvent, SensorState
+from .protocol import PlantBase, PlantEvent, SensorState
 
 __all__ = ["MujocoPlant", "chain_map"]
 
@@ -70,7 +69,7 @@ _G = {leg: chain_map(leg) for leg in LEGS}
 _G_INV = {leg: np.linalg.inv(g) for leg, g in _G.items()}
 
 
-class MujocoPlant:
+class MujocoPlant(PlantBase):
     """The simulated biped in MuJoCo (see the module docstring)."""
 
     #: Take a quiet control period in one mj_step call (:meth:`_fast_block`); False: always
@@ -138,17 +137,9 @@ class MujocoPlant:
         d.qvel[0:2] = -(self._jac[[0, 2], 2:] @ d.qvel[2:])
         d.time = float(t_s)
         self._t0, self._steps = float(t_s), 0
-        self.stance_leg = stance_leg
-        self.step_index = 0
-        self.t = float(t_s)
-        self.fallen = False
-        self.fall_reason = ""
-        self.stance_foot_x = 0.0
+        self._reset_walk(stance_leg, t_s)
         self._touchdown_x = 0.0
-        self.u_applied = np.zeros(4)
         self._tau = np.zeros(4)                  # the motors' torques (physical, JOINTS order)
-        self.events: collections.deque[PlantEvent] = collections.deque(maxlen=EVENTS_KEPT)
-        self._push_done = self.config.push_time_s < 0 or self.config.push_impulse_ns == 0.0
         self._strike = None                      # a heel strike in progress (dict)
         self._pulse = np.zeros(4)                # physical, added to qfrc_applied
         self._pulse_steps = 0
@@ -162,11 +153,6 @@ class MujocoPlant:
         Gi = _G_INV[self.stance_leg]
         self.q = Gi @ self.data.qpos[2:7]
         self.qd = Gi @ self.data.qvel[2:7]
-
-    def saturate(self, u) -> np.ndarray:
-        """Torques clipped to the effort limit (both signs)."""
-        lim = self.effort_limit_nm
-        return np.minimum(np.maximum(np.asarray(u, dtype=float).reshape(4), -lim), lim)
 
     def _foot(self, leg: str) -> np.ndarray:
         return self.data.site_xpos[self._site[f"{leg}_foot"]]
@@ -321,11 +307,6 @@ class MujocoPlant:
         s = self._site
         return fall_reason(self.fall_thresholds, self.qd, x[s["hip"], 2], x[s["head"], 2],
                            (x[s["left_knee"], 2], x[s["right_knee"], 2]))
-
-    def _fall(self, reason: str, **extra) -> PlantEvent:
-        self.fallen = True
-        self.fall_reason = reason
-        return PlantEvent("fall", self.t, self.step_index, self.stance_leg, reason=reason, **extra)
 
     def _start_strike(self, du, du_phys):
         cfg = self.config

@@ -12,17 +12,20 @@ of the coming heel strike, in the same labels. The sensors are free functions of
 """
 from __future__ import annotations
 
+import collections
 from dataclasses import dataclass
 from typing import Optional, Protocol
 
 import numpy as np
 
 from biped_planner.model.dynamics import BipedModel
+from biped_planner.model.joints import other_leg
 from biped_planner.model.params import RobotParams
 
 from .config import PlantConfig
 
-__all__ = ["PlantEngine", "PlantEvent", "SensorState", "FALL_REASONS", "EVENTS_KEPT"]
+__all__ = ["PlantEngine", "PlantBase", "PlantEvent", "SensorState", "FALL_REASONS",
+           "EVENTS_KEPT"]
 
 #: Every reason string a fall can carry (either engine).
 FALL_REASONS = ("hip too low", "torso on the ground", "knee on the ground", "stance foot lifting",
@@ -129,3 +132,36 @@ class PlantEngine(Protocol):
 
     def energy(self) -> float:
         """Total mechanical energy (J)."""
+
+
+class PlantBase:
+    """What both engines keep the same way: the walk's bookkeeping (stance leg, step count,
+    clock, fall, foothold, events, the push's state), the torques' clip and a fall's event."""
+
+    config: PlantConfig
+    effort_limit_nm: float
+
+    def _reset_walk(self, stance_leg: str, t_s: float):
+        """The bookkeeping of a walk starting now on ``stance_leg`` at world x = 0."""
+        other_leg(stance_leg)                           # validates
+        self.stance_leg = stance_leg
+        self.step_index = 0
+        self.t = float(t_s)
+        self.fallen = False
+        self.fall_reason = ""
+        self.stance_foot_x = 0.0
+        self.u_applied = np.zeros(4)
+        #: the latest EVENTS_KEPT events, oldest first (a long walk's memory stays bounded)
+        self.events: collections.deque[PlantEvent] = collections.deque(maxlen=EVENTS_KEPT)
+        self._push_done = self.config.push_time_s < 0 or self.config.push_impulse_ns == 0.0
+
+    def saturate(self, u) -> np.ndarray:
+        """Torques clipped to the effort limit (both signs)."""
+        lim = self.effort_limit_nm
+        return np.minimum(np.maximum(np.asarray(u, dtype=float).reshape(4), -lim), lim)
+
+    def _fall(self, reason: str, **extra) -> PlantEvent:
+        """Fallen now, for ``reason`` (one of FALL_REASONS): the fall's event."""
+        self.fallen = True
+        self.fall_reason = reason
+        return PlantEvent("fall", self.t, self.step_index, self.stance_leg, reason=reason, **extra)
