@@ -20,6 +20,10 @@ from .model.params import RobotParams
 from .settings import check_fields, setting
 
 METHODS = ("fourier-sqp", "fourier-ipopt", "collocation")
+#: How the switch impulses act: in zero time (the paper's ideal impulses), or as torque
+#: pulses du / pulse_duration_s at the start of the step, within the effort limit at every
+#: instant (what a real motor can deliver; docs/planner.md, "Impulses real motors deliver").
+IMPULSE_MODELS = ("ideal", "pulse")
 TORSO_MODES = ("exact", "linear")
 #: The most Fourier modes a request may ask for. Each new (modes, impulse, torso, method)
 #: structure is built and compiled to C once: measured here (2 cores, shared) 111-135 s for
@@ -27,6 +31,9 @@ TORSO_MODES = ("exact", "linear")
 #: (test_planner.py plans each). A request for 8 (issue 9: compiled for 120 s, then failed)
 #: is refused at validation, as is anything above 4.
 MAX_MODES = 4
+#: The longest pulse, as a fraction of the step (impulse_model pulse): the pulse is a kick at
+#: the step's start, not a second phase of the step.
+MAX_PULSE_FRACTION = 0.1
 #: The fewest Chebyshev-Lobatto intervals of the torso BVP.
 MIN_NODES = 8
 #: The SQP's Hessian: Gauss-Newton, the modelled exact one, or Gauss-Newton first then exact.
@@ -117,6 +124,11 @@ class GaitSpec:
                                          "by IPOPT, or direct collocation", choices=METHODS)
     torso: str = setting("exact", "the torso's ankle dynamics: exact (Newton on the BVP) or "
                                   "linearised", choices=TORSO_MODES)
+    impulse_model: str = setting("ideal", "the switch impulses: ideal (zero time, the paper's) "
+                                          "or pulse (torque pulses du / pulse_duration_s at the "
+                                          "step's start, within the effort limit)",
+                                 choices=IMPULSE_MODELS)
+    pulse_duration_s: float = setting(0.008, "pulse: the switch impulses' duration (s)", gt=0)
     request_id: str = ""
 
     def validated(self, robot: RobotParams) -> "GaitSpec":
@@ -136,6 +148,15 @@ class GaitSpec:
                 f"({robot.velocity_limit_radps:g} rad/s) allows: period_s >= {shortest_s:.3g} s")
         checks.number("swing_height_m", self.swing_height_m, lt=0.5 * leg_length_m,
                       error=GaitSpecError)
+        if self.impulse_model == "pulse":
+            if not self.use_impulse:
+                raise GaitSpecError("impulse_model: pulse shapes the switch impulses, and "
+                                    "use_impulse is false (no impulses): use ideal")
+            if self.method == "collocation":
+                raise GaitSpecError("impulse_model: pulse is planned by the Fourier methods "
+                                    "(fourier-sqp, fourier-ipopt), not by collocation")
+            checks.number("pulse_duration_s", self.pulse_duration_s,
+                          le=MAX_PULSE_FRACTION * self.period_s, error=GaitSpecError)
         return self
 
     #: The dimensions of the robot-dependent fields (:mod:`.model.scales`).

@@ -32,7 +32,7 @@ from biped_planner.trajectory import SwingPath
 #: Sampling rate (Hz) of the trajectory a GaitPlan carries (the planner node's default).
 TRAJECTORY_RATE_HZ = 200.0
 SPEC_FIELDS = ("stride_m", "period_s", "impulse_weight", "use_impulse", "modes", "swing_height_m",
-               "touchdown_speed_mps", "method", "torso")
+               "touchdown_speed_mps", "method", "torso", "impulse_model", "pulse_duration_s")
 #: GaitRequest's wire default of each robot-dependent field (the fields a robot file's
 #: ``default_gait`` may give), meaning "the planner's default for its robot": 0.0 where a
 #: value must be > 0, -1.0 where 0 means something (no impulse cost, a tangential
@@ -161,7 +161,11 @@ def plan_from_msg(msg: GaitPlan, model=None) -> Plan:
     """The Plan a GaitPlan describes, evaluated with ``model`` (exactly like the planner's
     when it is the model of the plan's robot; None: Table 1's). ``robot_id`` is not checked
     here: :func:`plan_verdict` does."""
-    spec = GaitSpec(**{f: _py(getattr(msg, f)) for f in SPEC_FIELDS}, request_id=msg.request_id)
+    fields = {f: _py(getattr(msg, f)) for f in SPEC_FIELDS}
+    if not fields["impulse_model"]:          # a GaitPlan recorded before it had the field
+        fields.update(impulse_model=GaitSpec.impulse_model,
+                      pulse_duration_s=GaitSpec.pulse_duration_s)
+    spec = GaitSpec(**fields, request_id=msg.request_id)
     return Plan(spec=spec, success=bool(msg.success), message=msg.message,
                 alpha=np.array(msg.alpha, float), beta=np.array(msg.beta, float),
                 swing=SwingPath.from_params(msg.swing_params) if len(msg.swing_params) else None,

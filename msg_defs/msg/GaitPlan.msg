@@ -29,6 +29,8 @@ float64 swing_height_m
 float64 touchdown_speed_mps
 string method
 string torso
+string impulse_model              # ideal | pulse
+float64 pulse_duration_s          # pulse: the switch impulses' duration (s)
 
 # Fourier coefficients of the waist trajectory (alpha: x, beta: z), length 3N+1
 float64[] alpha

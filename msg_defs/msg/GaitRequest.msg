@@ -24,3 +24,5 @@ float64 swing_height_m 0.0        # apex of the swing-foot path above the ground
 float64 touchdown_speed_mps -1.0  # downward swing-foot speed at heel strike (m/s), > 0 = transversal, 0 = tangential; -1.0 = the planner's default
 string method "fourier-sqp"       # fourier-sqp | fourier-ipopt | collocation
 string torso "exact"              # exact | linear (the paper's Eq. 27)
+string impulse_model "ideal"      # ideal: the switch impulses act in zero time (the paper); pulse: torque pulses du/pulse_duration_s at the step's start, within the effort limit at every instant
+float64 pulse_duration_s 0.008    # pulse: the impulses' duration (s)

@@ -20,3 +20,5 @@ float64 period_s                  # period in use (s)
 bool fallen
 string mode                       # one of MODE_*
 string reason
+float64[] demanded_effort         # the law's torques before the effort-limit clip (the four actuated chain joints, N m; with impulse_model pulse, the pulse included)
+uint32 saturated_periods          # control periods of this step so far whose demand exceeded the effort limit

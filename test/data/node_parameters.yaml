@@ -39,6 +39,7 @@ planner:
   hessian_newton_steps: integer
   hip_height_max: double
   hip_height_min: double
+  impulse_model: string
   impulse_weight: double
   markers_rate_hz: double
   max_iter: integer
@@ -53,6 +54,7 @@ planner:
   normal_force_margin: double
   period_s: double
   plan_at_startup: bool
+  pulse_duration_s: double
   qpsol: string
   reach_max: double
   reach_min: double
