@@ -39,6 +39,7 @@ from .compiled import cached_groups, manifest_key
 from .constraints import stack_constraints
 from .gait import GaitSpec, PlannerOptions
 from .model.dynamics import (
+    ACTUATED_RELABEL,
     N_ROBOT,
     R_GRAVITY,
     R_LENGTH,
@@ -58,6 +59,14 @@ P_R_OVER_KT2 = slice(6 + N_ROBOT, 10 + N_ROBOT)      # coil-loss weights of the 
 P_EFFORT, P_VELOCITY = 10 + N_ROBOT, 11 + N_ROBOT    # joint limits (N m, rad/s)
 P_KNEE = slice(12 + N_ROBOT, 14 + N_ROBOT)          # the physical knee's limits (rad, flexion)
 N_PARAMS = 14 + N_ROBOT
+#: impulse_model "pulse" only: one more parameter, the pulse's duration (s)
+P_PULSE = N_PARAMS
+#: impulse_model "pulse": the pulse window [0, pulse_duration_s] is checked at this many
+#: evenly spaced times (both ends included): every 0.25 ms for 5 ms, 0.4 ms for 8 ms.
+PULSE_SAMPLES = 21
+#: ... against the effort limit less this fraction, so that the plan's 1 kHz resampling
+#: (between the samples) keeps to the limit itself.
+PULSE_LIMIT_MARGIN = 1e-3
 
 
 def robot_parameters(model: BipedModel) -> np.ndarray:
@@ -91,6 +100,20 @@ def _full_state(phi_l, phid_l, phidd_l, th):
 
     return (ca.mtimes(R, full(phi_l, th[0])), ca.mtimes(R, full(phid_l, th[1])),
             ca.mtimes(R, full(phidd_l, th[2])))
+
+
+def chebyshev_at(y, n_coeffs: int) -> list:
+    """[T, T', T''] (each len(y) x n_coeffs): the Chebyshev polynomials T_j and their first two
+    derivatives in y at the points y (a CasADi column), by the three-term recurrences
+    T_{k+1} = 2y T_k - T_{k-1}, T'_{k+1} = 2T_k + 2y T'_k - T'_{k-1},
+    T''_{k+1} = 4T'_k + 2y T''_k - T''_{k-1}."""
+    one, zero = 1 + 0 * y, 0 * y
+    T, T1, T2 = [one, y], [zero, one], [zero, zero]
+    for k in range(1, n_coeffs - 1):
+        T.append(2 * y * T[k] - T[k - 1])
+        T1.append(2 * T[k] + 2 * y * T1[k] - T1[k - 1])
+        T2.append(4 * T1[k] + 2 * y * T2[k] - T2[k - 1])
+    return [ca.horzcat(*m[:n_coeffs]) for m in (T, T1, T2)]
 
 
 def ankle_partials_function() -> ca.Function:
@@ -136,10 +159,14 @@ class FourierTranscription:
     parameters of a request and a robot (:meth:`parameters`)."""
 
     def __init__(self, modes: int, use_impulse: bool, torso: str,
-                 options: PlannerOptions, solver: str = "sqpmethod", progress=None):
+                 options: PlannerOptions, solver: str = "sqpmethod", progress=None,
+                 impulse_model: str = "ideal"):
         t0 = time.perf_counter()
         self.options = options
         self.modes, self.use_impulse = modes, use_impulse
+        self.impulse_model = impulse_model
+        self.pulse = impulse_model == "pulse"
+        self.n_params = N_PARAMS + (1 if self.pulse else 0)
         self.torso, self.solver_name = torso, solver
         self.K = options.nodes
         self.n_cheb = self.K + 3
@@ -161,7 +188,7 @@ class FourierTranscription:
         self.unit_nodes = tau_nodes
         cc_unit = cheb.clenshaw_curtis_weights(K)          # weights on [0, 1]
         x = ca.MX.sym("x", self.nx)
-        p = ca.MX.sym("p", N_PARAMS)
+        p = ca.MX.sym("p", self.n_params)
         S, tf, W = p[P_STRIDE], p[P_PERIOD], p[P_W]
         sel = np.zeros((self.basis_size, len(self.free_indices)))
         for j, i in enumerate(self.free_indices):
@@ -253,6 +280,47 @@ class FourierTranscription:
         mu, eff, vel = opt.mu, p[P_EFFORT], p[P_VELOCITY]
         inf = np.inf
 
+        def pulse_window(c_torso, du):
+            """impulse_model pulse: the switch impulses du (old labels) as a torque pulse
+            du_new / D over [0, D] of the step (new labels: the same motors), D the pulse
+            duration. At PULSE_SAMPLES times of the window: the continuous torques u(t) of the
+            plan (the same pipeline as at the nodes: waist, IK, torso series, inverse
+            dynamics), the constraint |u(t) + du_new / D| <= effort limit per joint, and the
+            pulse's coil losses: the window's true integral of (u + du_new/D)^2 minus the
+            integral of u^2 that J_L's quadrature already counts, = D ((c + m)^2 - m^2) per
+            joint with c = du_new / D and m the window's mean of u (trapezoid). Returns (the
+            -D m^2 part, the residuals sqrt(w D) (c + m) of the rest, the constraint, the
+            demanded torques at the samples (4 x PULSE_SAMPLES))."""
+            D = p[P_PULSE]
+            n_w = PULSE_SAMPLES
+            s_w = (D / tf) * ca.DM(np.linspace(0.0, 1.0, n_w))
+            Bw = [ca.horzcat(*unit_basis.terms(s_w, d, lib=ca)) for d in (0, 1, 2)]
+            hx = [S * s_w + ca.mtimes(Bw[0], alpha), S / tf + ca.mtimes(Bw[1], alpha) / tf,
+                  ca.mtimes(Bw[2], alpha) / tf ** 2]
+            hz = [ca.mtimes(Bw[0], beta), ca.mtimes(Bw[1], beta) / tf,
+                  ca.mtimes(Bw[2], beta) / tf ** 2]
+            (wx, wz), (wxd, wzd), (wxdd, wzdd) = swing_foot_state(s_w, S, tf, p[P_BUMP],
+                                                                  p[P_TDK])
+            ik_w = leg_ik_function().map(n_w)
+            phi_w, phid_w, phidd_w, _ = ik_w(row(hx[0], hz[0]), row(hx[1], hz[1]),
+                                             row(hx[2], hz[2]), row(wx, wz), row(wxd, wzd),
+                                             row(wxdd, wzdd), robot[R_LENGTH])
+            T = chebyshev_at(2 * s_w - 1, P)                  # d/ds of T_j(2s - 1): 2^d T^(d)
+            th_w = ca.vertcat(ca.mtimes(T[0], c_torso).T, ca.mtimes(2 * T[1], c_torso).T / tf,
+                              ca.mtimes(4 * T[2], c_torso).T / tf ** 2)
+            tau_w = node_dynamics_function().map(n_w)(phi_w, phid_w, phidd_w, th_w, robot)[0]
+            u_w = tau_w[1:5, :]
+            c = ca.mtimes(ca.DM(ACTUATED_RELABEL), du) / D
+            demand = u_w + ca.repmat(c, 1, n_w)
+            trap = np.full(n_w, 1.0 / (n_w - 1))
+            trap[[0, -1]] *= 0.5
+            m = ca.mtimes(u_w, ca.DM(trap))                   # the window's mean of u (4)
+            w_coil = p[P_R_OVER_KT2]
+            r_P = ca.sqrt(w_coil * D) * (c + m)
+            limit = eff * (1 - PULSE_LIMIT_MARGIN)
+            cons = [("pulse_torque", ca.vec(demand), -limit, limit)]
+            return -D * ca.dot(w_coil, m ** 2), r_P, cons, demand
+
         def downstream(c_torso):
             """Torques, costs and constraints for a torso solution (Eqs. 29-39)."""
             th_sol = ca.vertcat(ca.mtimes(Dt[0], c_torso).T, ca.mtimes(Dt[1], c_torso).T,
@@ -263,6 +331,12 @@ class FourierTranscription:
             # cost: J = J_L + J_H as a sum of squares
             r_L = ca.vec(ca.mtimes(ca.diag(w_j), tau[1:5, :]) * ca.repmat(w_q.T, 4, 1))
             r_H = ca.sqrt(W) * du
+            J_L = ca.sumsqr(r_L)
+            r_all, pulse_cons, pulse_torque = ca.vertcat(r_L, r_H), [], ca.MX(4, 0)
+            if self.pulse:              # (the ideal graph stays as it was: its cached solvers)
+                J_L_extra, r_P, pulse_cons, pulse_torque = pulse_window(c_torso, du)
+                J_L = J_L + ca.sumsqr(r_P) + J_L_extra
+                r_all = ca.vertcat(r_L, r_P, r_H)
             # constraints (name, expr, lb, ub), at every node unless stated
             cons = [
                 # leg spans as squared distances (quadratic in x)
@@ -278,10 +352,10 @@ class FourierTranscription:
                 ("impulse_normal", lam[1] - opt.min_ground_impulse * impulse_ns, 0.0, inf),
                 ("impulse_friction_fwd", lam[0] - mu * lam[1], -inf, 0.0),
                 ("impulse_friction_back", -lam[0] - mu * lam[1], -inf, 0.0),
-            ]
+            ] + pulse_cons
             return dict(tau=tau, force=force, q=q, qd=qd, qdd=qdd, lam=lam, du=du, mom_res=mom_res,
-                        v_trailing=v_trailing, J_L=ca.sumsqr(r_L), J_H=ca.sumsqr(r_H),
-                        r=ca.vertcat(r_L, r_H), cons=cons)
+                        v_trailing=v_trailing, J_L=J_L, J_H=ca.sumsqr(r_H), r=r_all, cons=cons,
+                        pulse_torque=pulse_torque)
 
         main = downstream(c_sol)
         tau, force, q, qd, qdd = (main[k] for k in ("tau", "force", "q", "qd", "qdd"))
@@ -311,11 +385,11 @@ class FourierTranscription:
         self.eval_fn = ca.Function(
             "fourier_pipeline", [x, p],
             [J_L, J_H, g, alpha, beta, c_sol, tau, force, q, qd, qdd, lam, du, mom_res,
-             v_trailing, reach, hip_z, c_lin],
+             v_trailing, reach, hip_z, c_lin, main["pulse_torque"]],
             ["x", "p"],
             ["J_L", "J_H", "g", "alpha", "beta", "torso_coeffs", "tau", "force", "q", "qd", "qdd",
              "ground_impulse", "du", "momentum_residual", "trailing_foot_velocity", "reach",
-             "hip_z", "torso_coeffs_linear"])
+             "hip_z", "torso_coeffs_linear", "pulse_torque"])
 
     # ------------------------------------------------------------------ solver
     def _build_solver(self, progress=None):
@@ -355,6 +429,8 @@ class FourierTranscription:
         groups = None
         if opt.codegen:
             structure = (self.modes, self.use_impulse, self.torso)
+            if self.pulse:                              # (ideal keeps its cached solvers)
+                structure += ("pulse", PULSE_SAMPLES, PULSE_LIMIT_MARGIN)
             key = manifest_key("fourier", self.solver_name, repr(structure), repr(opt))
             groups = cached_groups(key, symbolic, progress=progress)
         self.compiled = groups is not None
@@ -431,11 +507,13 @@ class FourierTranscription:
     def parameters(self, spec: GaitSpec, swing: SwingPath, fscale: float,
                    model: BipedModel) -> np.ndarray:
         """The NLP parameter vector of a request for ``model``'s robot."""
-        p = np.zeros(N_PARAMS)
+        p = np.zeros(self.n_params)
         p[P_STRIDE], p[P_PERIOD], p[P_W] = spec.stride_m, spec.period_s, spec.impulse_weight
         p[P_BUMP], p[P_TDK] = swing.bump_m, swing.touchdown_speed_mps * swing.period_s
         p[P_FSCALE] = fscale
-        p[P_ROBOT.start:] = robot_parameters(model)
+        p[P_ROBOT.start:N_PARAMS] = robot_parameters(model)
+        if self.pulse:
+            p[P_PULSE] = spec.pulse_duration_s
         return p
 
     def bounds(self, p) -> tuple[np.ndarray, np.ndarray]:

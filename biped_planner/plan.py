@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from .gait import GaitSpec
-from .model.dynamics import REL_FROM_ABS, BipedModel, default_model
+from .model.dynamics import ACTUATED_RELABEL, B_ACT, REL_FROM_ABS, BipedModel, default_model
 from .model.ik import leg_angles
 from .model.joints import ACTUATED_JOINTS, CHAIN_JOINTS
 from .model.urdf import shipped_urdf_path
@@ -158,6 +158,52 @@ class Plan:
         """Max |passive-ankle torque| of the plan resampled at rate_hz (N m)."""
         return float(np.max(np.abs(self.evaluate(self.sample_times(rate_hz))["tau"][:, 0])))
 
+    # ------------------------------------------------------------------ impulses as pulses
+    def pulse_torque_nm(self) -> np.ndarray:
+        """impulse_model pulse: the constant torques (4, actuated chain joints of the step, N m)
+        that deliver the switch impulses over [0, pulse_duration_s] of the step,
+        ACTUATED_RELABEL du / pulse_duration_s (the impulses are in the labels before the
+        switch, the pulse acts after it, on the same motors). Zeros for ideal impulses."""
+        if self.spec.impulse_model != "pulse" or len(self.impulse_torques) != 4:
+            return np.zeros(4)
+        du = np.asarray(self.impulse_torques, float)
+        return ACTUATED_RELABEL @ du / self.spec.pulse_duration_s
+
+    def demanded_torques(self, times) -> np.ndarray:
+        """The actuated joints' torques the plan asks of the motors at ``times`` (N x 4, N m):
+        the continuous torques, plus the pulse inside [0, pulse_duration_s] (impulse_model
+        pulse; ideal impulses act in zero time and are not torques)."""
+        times = np.atleast_1d(np.asarray(times, float))
+        u = self.evaluate(times)["tau"][:, 1:5]
+        if self.spec.impulse_model == "pulse":
+            inside = times <= self.spec.pulse_duration_s + 1e-12
+            u[inside] += self.pulse_torque_nm()
+        return u
+
+    def peak_demand_nm(self, rate_hz: float = 1000.0) -> float:
+        """max |demanded torque| over the step's ``rate_hz`` resampling, the pulse window's
+        own 1 kHz samples included (N m)."""
+        t = self.sample_times(rate_hz)
+        if self.spec.impulse_model == "pulse":
+            t = np.union1d(t, np.arange(0.0, self.spec.pulse_duration_s + 1e-12, 1.0 / rate_hz))
+        return float(np.max(np.abs(self.demanded_torques(t))))
+
+    def pulse_lag_bound_rad(self) -> float:
+        """impulse_model pulse: how far (rad, the largest chain joint) the pulse leaves the
+        joints behind the plan's instantaneous velocity jump at its end: a constant pulse that
+        changes the rates by dqd over D lags by D dqd / 2 (dqd = M(q0)^-1 B u_p D, the pinned
+        chain's response at the step's start; the continuous dynamics' change over D is of
+        higher order). 0 for ideal impulses. The planner bounds, does not integrate, the pulse:
+        docs/planner.md."""
+        if self.spec.impulse_model != "pulse":
+            return 0.0
+        model = self.model or default_model()
+        q0 = self.evaluate([0.0])["q"][0]
+        D = self.spec.pulse_duration_s
+        dqd = np.linalg.solve(np.asarray(model.mass_matrix(q0), float),
+                              B_ACT @ self.pulse_torque_nm() * D)
+        return float(0.5 * D * np.max(np.abs(dqd)))
+
     def cost_of_transport(self, rate_hz: float = 1000.0) -> float:
         """The step's mechanical cost of transport: the positive work of the actuated joints
         over the step (:func:`actuated_work_j` on the ``rate_hz`` resampling) over m g S
@@ -202,10 +248,16 @@ class Plan:
             "max_friction_ratio": self.max_friction_ratio,
             "com_height_range_m": self.com_height_range_m,
             "urdf": str(shipped_urdf_path()),
+            "impulse_model": self.spec.impulse_model,
         }
+        if self.spec.impulse_model == "pulse":
+            d["pulse"] = {"duration_s": self.spec.pulse_duration_s,
+                          "torque_nm": _list(self.pulse_torque_nm()),
+                          "lag_bound_rad": self.pulse_lag_bound_rad()}
         if len(self.torso_coeffs):
             d["trajectory"] = self.trajectory(rate_hz)
             d["max_abs_ankle_torque_1khz"] = self.ankle_torque_resampled(1000.0)
+            d["peak_demand_nm_1khz"] = self.peak_demand_nm(1000.0)
         return d
 
     def to_json(self, rate_hz: float = 1000.0) -> str:

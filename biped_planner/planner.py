@@ -76,6 +76,8 @@ class Planner:
         the collocation NLP."""
         solver = "ipopt" if spec.method == "fourier-ipopt" else "sqpmethod"
         key = (spec.modes, spec.use_impulse, spec.torso, solver)
+        if spec.impulse_model != "ideal":
+            key += (spec.impulse_model,)
         return ("collocation", spec.use_impulse, key) if spec.method == "collocation" else key
 
     def is_built(self, spec: GaitSpec) -> bool:
@@ -122,7 +124,8 @@ class Planner:
                     return shared[key], 0.0
             t0 = time.perf_counter()
             tr = FourierTranscription(spec.modes, spec.use_impulse, spec.torso, self.options,
-                                      structure[3], progress=self.progress)
+                                      structure[3], progress=self.progress,
+                                      impulse_model=spec.impulse_model)
             with Planner._shared_lock:
                 shared[key] = tr
             return tr, time.perf_counter() - t0

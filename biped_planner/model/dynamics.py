@@ -42,8 +42,8 @@ from .joints import ACTUATED_JOINTS, CHAIN_JOINTS
 from .params import RobotParams, load_params
 
 __all__ = ["BipedModel", "ImpactResult", "CHAIN_JOINTS", "ACTUATED_JOINTS",
-           "ABS_FROM_REL", "REL_FROM_ABS", "RELABEL", "default_model", "generic_functions",
-           "robot_vector", "N_ROBOT"]
+           "ABS_FROM_REL", "REL_FROM_ABS", "RELABEL", "ACTUATED_RELABEL", "default_model",
+           "generic_functions", "robot_vector", "N_ROBOT"]
 
 #: phi = ABS_FROM_REL @ q (absolute link pitches from relative joint angles).
 ABS_FROM_REL = np.tril(np.ones((5, 5)))
@@ -52,6 +52,10 @@ REL_FROM_ABS = np.linalg.inv(ABS_FROM_REL)
 #: Leg relabelling at heel strike: q_new = RELABEL @ q_old (the new stance leg is the old
 #: swing leg). In absolute pitches it is the reversal phi' = (phi5, phi4, phi3, phi2, phi1).
 RELABEL = REL_FROM_ABS @ np.eye(5)[::-1] @ ABS_FROM_REL
+#: The four actuated chain torques (or joint impulses) after a heel strike, for the same
+#: physical motors: u_new = ACTUATED_RELABEL @ u_old (generalised forces map with RELABEL^-T;
+#: with no ankle torque it is a signed permutation of the actuated joints).
+ACTUATED_RELABEL = np.linalg.inv(RELABEL).T[1:, 1:]
 #: Actuation matrix: u (4, actuated joints) -> generalised forces on q (5).
 B_ACT = np.vstack([np.zeros((1, 4)), np.eye(4)])
 
