@@ -13,6 +13,15 @@ Two laws, selected by ``ControllerConfig.mode``:
   At every step start the output's offset from the (new) reference is blended out over the
   first part of the step (a cubic in s matching the offset and its rate), so that neither a
   new plan nor a perturbed impact makes the reference jump.
+  A plan with ``impulse_model: pulse``: no joint impulses go to the impact (it is passive);
+  the impulses that would have kept the outputs' rates at zero (the invariant ones, computed
+  up to the strike) are delivered after it as a constant torque pulse du / D for the plan's
+  D = pulse_duration_s, on the same motors, added to the law's torques and clipped with them
+  at the limit; during the pulse the law's rate feedback is off (the pulse is the rate
+  correction: with it on, both would act) and the blend starts with the rate offset the pulse
+  removes already gone. So at the pulse's end the outputs' rates are those of the reference,
+  as far as the limit allows; the position lag the pulse leaves (about D ydot / 2) is the
+  position feedback's.
 * ``"time-pd"`` -- the baseline the notes say falls: the plan's feed-forward torque at the
   time since touch-down plus a joint PD on the plan's angles at that time.
 
@@ -30,7 +39,13 @@ import numpy as np
 from biped_controller.control.config import ControllerConfig
 from biped_controller.control.reference import PhaseReference, reference_expression
 from biped_planner.compiled import BufferedFunction
-from biped_planner.model.dynamics import B_ACT, N_ROBOT, BipedModel, generic_functions
+from biped_planner.model.dynamics import (
+    ACTUATED_RELABEL,
+    B_ACT,
+    N_ROBOT,
+    BipedModel,
+    generic_functions,
+)
 from biped_planner.plan import Plan
 
 
@@ -148,12 +163,13 @@ def compiled_control_step(n_coeffs: int) -> ca.Function:
 class ControlOutput:
     """One control step's result (chain labels, N m, N m s, rad)."""
     u: np.ndarray                 # actuated torques (4), clipped at the effort limit
-    du_switch: np.ndarray         # joint impulses for the coming heel strike (4)
+    du_switch: np.ndarray         # joint impulses for the coming heel strike (4; 0: a pulse)
     reference: np.ndarray         # desired actuated angles (4)
     error: np.ndarray             # actual - desired (4)
     error_rate: np.ndarray
     phase: float
     mode: str
+    demand: np.ndarray = None     # the torques before the clip (4; with a pulse, included)
 
 
 @dataclass
@@ -175,6 +191,10 @@ class WalkingController:
         self._blend[9] = self.config.blend_phase
         self.step_start_time = 0.0
         self.step_index = 0
+        self._du_next = np.zeros(4)      # a pulse plan's impulses for the coming strike (kept)
+        self._pulse_s = 0.0              # ... and the pulse's duration
+        self._pulse = np.zeros(4)        # the pulse's torques (new labels) ...
+        self._pulse_end = -np.inf        # ... until this sim time
         n = self.config.reference_degree + 1
         self._step = BufferedFunction(compiled_control_step(n) if self.config.compile
                                       else control_step_function(n))
@@ -219,13 +239,20 @@ class WalkingController:
         taken = False
         if self._pending_config is not None:
             self.config, self._pending_config = self._pending_config, None
-            self._step.x[self._x_gain] = np.concatenate([self.config.kp, self.config.kd])
         if self._pending is not None:
             self.plan, self._pending = self._pending, None
             self.reference = PhaseReference(self.plan, self.config.reference_degree)
             self._load_reference()
             taken = True
         self.step_start_time, self.step_index = t, step_index
+        pulse = step_index > 0 and bool(np.any(self._du_next))
+        if pulse:                 # the strike was passive: its impulses go out as a pulse now
+            self._pulse = ACTUATED_RELABEL @ self._du_next / self._pulse_s
+            self._pulse_end = t + self._pulse_s
+            self._du_next = np.zeros(4)
+        else:
+            self._pulse, self._pulse_end = np.zeros(4), -np.inf
+        self._gains(rate_feedback=not pulse)
         self._blend[:] = 0.0
         blend_to = self.config.plan_change_blend_phase if taken else self.config.blend_phase
         self._blend[9] = blend_to
@@ -235,10 +262,21 @@ class WalkingController:
                                 out[PACK_OUT["sdot"]])
             s0 = float(min(s, blend_to - 1e-3))
             self._blend[0:4] = y
-            self._blend[4:8] = ydot / sdot if abs(sdot) > 1e-6 else 0.0
+            # with a pulse, the rate offset is the pulse's to remove (the blend starts without)
+            self._blend[4:8] = ydot / sdot if abs(sdot) > 1e-6 and not pulse else 0.0
             self._blend[8] = s0
             self._blend[9] = blend_to
         return taken
+
+    def _gains(self, rate_feedback: bool = True):
+        """The law's gains into its buffer (the rate gain zero while a pulse acts)."""
+        kd = np.asarray(self.config.kd, float) * (1.0 if rate_feedback else 0.0)
+        self._step.x[self._x_gain] = np.concatenate([self.config.kp, kd])
+
+    @property
+    def pulsing(self) -> bool:
+        """True while a pulse (impulse_model pulse) is being delivered."""
+        return bool(np.any(self._pulse))
 
     def _com_range(self):
         return np.array([self.reference.com_x0, self.reference.com_x1])
@@ -262,6 +300,9 @@ class WalkingController:
         ref = self.reference
         limit = self.model.effort_limit
         out = None
+        if self.pulsing and t >= self._pulse_end - 1e-12:          # the pulse is over
+            self._pulse, self._pulse_end = np.zeros(4), -np.inf
+            self._gains()
         if self.config.mode == "phase-ct":
             out = self._evaluate(q, qd)
             u, y, ydot, h = (out[PACK_OUT[k]].copy() for k in ("u", "y", "ydot", "h"))
@@ -284,9 +325,17 @@ class WalkingController:
             du = np.zeros(4)
         else:
             du = ref.impulse_torques
-        return ControlOutput(u=np.clip(u, -limit, limit), du_switch=np.array(du, float),
-                             reference=h, error=y, error_rate=ydot, phase=phase,
-                             mode=self.config.mode)
+        du = np.array(du, float)
+        if self.plan.spec.impulse_model == "pulse":
+            # delivered after the strike, as a pulse (start_step); the impact is passive
+            self._du_next, self._pulse_s = du, self.plan.spec.pulse_duration_s
+            du = np.zeros(4)
+        else:
+            self._du_next = np.zeros(4)
+        demand = u + self._pulse
+        return ControlOutput(u=np.clip(demand, -limit, limit), du_switch=du, reference=h,
+                             error=y, error_rate=ydot, phase=phase, mode=self.config.mode,
+                             demand=demand)
 
     def safe_output(self, qd) -> np.ndarray:
         """Damping only (safe mode)."""
