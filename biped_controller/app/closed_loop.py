@@ -35,6 +35,11 @@ class LoopResult:
     step_times: list = field(default_factory=list)
     footholds_m: list = field(default_factory=list)            # world x of each new stance foot
     replans: list = field(default_factory=list)   # (step, stride_m, period_s) the adjustment asked
+    #: per step walked: the controller's peak |demanded torque| before the clip (N m), its
+    #: control periods with a demand beyond the effort limit, the plant's saturated substeps
+    peak_demand_nm: list = field(default_factory=list)
+    saturated_periods: list = field(default_factory=list)
+    saturated_substeps: list = field(default_factory=list)
 
     @property
     def rms_error_rad(self) -> np.ndarray:
@@ -76,12 +81,23 @@ def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
     tracking = RunningRms(4)                # bounded: nothing is kept per tick
     posts, times, footholds, replans = [], [], [], []
     last_touchdown = (0.0, plant.stance_foot_x)
+    peaks, over, sat = [], [], []
+    step_peak, step_over = 0.0, 0
+    limit = ctl.model.effort_limit
     wall0 = time.perf_counter()
     while plant.step_index < steps and not plant.fallen and plant.t < max_time_s:
         out = ctl.compute(plant.t, plant.q, plant.qd)
         tracking.add(out.error)
+        peak = float(np.max(np.abs(out.demand)))
+        step_peak = max(step_peak, peak)
+        step_over += peak > limit
         events = plant.advance(out.u, out.du_switch, control_period_s)
         for ev in events:
+            if ev.kind == "heel_strike":
+                peaks.append(step_peak)
+                over.append(step_over)
+                sat.append(ev.saturated_substeps)
+                step_peak, step_over = 0.0, 0
             if ev.kind == "heel_strike" and not plant.fallen:
                 posts.append((plant.q.copy(), plant.qd.copy()))
                 times.append(ev.time_s)
@@ -103,7 +119,8 @@ def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
     return LoopResult(steps=plant.step_index, fell=plant.fallen, fall_reason=plant.fall_reason,
                       sim_time_s=plant.t, wall_time_s=time.perf_counter() - wall0,
                       tracking=tracking, post_impact_states=posts, step_times=times,
-                      footholds_m=footholds, replans=replans)
+                      footholds_m=footholds, replans=replans, peak_demand_nm=peaks,
+                      saturated_periods=over, saturated_substeps=sat)
 
 
 def step_map_eigenvalue(plan: Plan, controller_config: ControllerConfig | None = None,

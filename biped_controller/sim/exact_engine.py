@@ -36,8 +36,8 @@ import numpy as np
 from biped_planner import checks
 from biped_planner.compiled import BufferedFunction
 from biped_planner.model.dynamics import (
+    ACTUATED_RELABEL,
     N_ROBOT,
-    RELABEL,
     BipedModel,
     generic_functions,
 )
@@ -182,8 +182,6 @@ class ExactPlant(PlantBase):
         self._par = np.array([cfg.mu, *self.fall_thresholds.values()])
         self._use(self._block_sx, self._probe_sx, self._sensors_sx)
         self._compiled = None if cfg.compile else False
-        # relabel of generalised forces (old labels -> new): tau_new = RELABEL^-T tau_old
-        self._force_relabel = np.linalg.inv(RELABEL).T
         self.reset(np.zeros(5), np.zeros(5))
 
     # ------------------------------------------------------------------ set-up
@@ -302,6 +300,7 @@ class ExactPlant(PlantBase):
             j = m - 1
             chk = Y[_CHK, j]
             if Y[_CUM, j] == 0.0 and chk - chk == 0.0:    # nothing happened, state finite
+                self._count_saturated(u, m)
                 self.q = Y[_Q, j].copy()
                 self.qd = Y[_QD, j].copy()
                 self.t = t_seg + ends[stop - 1]
@@ -317,6 +316,7 @@ class ExactPlant(PlantBase):
             qd0 = Y[_QD, k - 1] if k > 0 else self.qd
             z0 = Y[_SWZ, k - 1] if k > 0 else self._swing_z
             col = Y[:, k]
+            self._count_saturated(u, k + 1)
             if (z0 > 0 and col[_SWZ] <= 0 and col[_SWVZ] < 0
                     and col[_SWX] > self.config.strike_min_ahead_m):
                 return self._heel_strike(q0, qd0, u, t0, float(dts[start + k]), z0, col, du)
@@ -330,7 +330,7 @@ class ExactPlant(PlantBase):
     def relabel_torques(self, u_old) -> np.ndarray:
         """Actuated torques (4) in the chain labels after a heel strike, for the same physical
         motors: generalised forces map as tau_new = RELABEL^-T tau_old (a signed permutation)."""
-        return (self._force_relabel @ np.concatenate([[0.0], np.asarray(u_old, float)]))[1:]
+        return ACTUATED_RELABEL @ np.asarray(u_old, float).reshape(4)
 
     def _fall_reason(self, col: np.ndarray) -> str:
         """The reason of a flagged substep's column (a flag without a readable one: solver
@@ -416,7 +416,8 @@ class ExactPlant(PlantBase):
         self._force_x, self._force_z = (float(v) for v in s2["force"])
         self._swing_z = float(s2["points"][1, 5])
         return PlantEvent("heel_strike", self.t, self.step_index, self.stance_leg,
-                          pulse_torque_nm=pulse, pulse_duration_s=T, **extra)
+                          pulse_torque_nm=pulse, pulse_duration_s=T,
+                          saturated_substeps=self._end_step_count(), **extra)
 
     # ------------------------------------------------------------------ push
     def push_response(self, impulse_ns: float, q=None):

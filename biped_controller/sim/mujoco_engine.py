@@ -198,8 +198,10 @@ class MujocoPlant(PlantBase):
                 if self._pulse_limited:      # a spread impulse: within the motors' limit
                     pulse = self.saturate(self._tau + pulse) - self._tau
                 d.qfrc_applied[3:7] = pulse
+                self._count_saturated(self._tau + pulse)
             else:
                 d.qfrc_applied[3:7] = 0.0
+                self._count_saturated(self._tau)
             mujoco.mj_step2(m, d)
             d.xfrc_applied[self._torso_body, 0] = 0.0       # a push lasts one timestep
             k += 1
@@ -249,6 +251,7 @@ class MujocoPlant(PlantBase):
             return False
         self._steps += n
         self.t = self._t0 + self._steps * self.timestep_s
+        self._count_saturated(self._tau, n)
         return True
 
     def _contact_fall(self) -> str:
@@ -355,7 +358,7 @@ class MujocoPlant(PlantBase):
             joint_impulse_nms=np.zeros(4) if self._pulse_limited else st["du"],
             commanded_joint_impulse_nms=st["du"], q_minus=st["q_minus"],
             qd_minus=st["qd_minus"], q_plus=self.q.copy(), qd_plus=self.qd.copy(),
-            swing_foot_height_m=st["height"],
+            swing_foot_height_m=st["height"], saturated_substeps=self._end_step_count(),
             pulse_torque_nm=(self.saturate(actuated_to_chain(self._pulse, self.stance_leg))
                              if self._pulse_limited else None),
             pulse_duration_s=T)

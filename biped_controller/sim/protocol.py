@@ -71,6 +71,10 @@ class PlantEvent:
     swing_foot_height_m: float = float("nan")
     push_impulse_ns: float = 0.0
     trailing_impulse_ns: Optional[np.ndarray] = None      # double impact: on the old stance foot
+    #: heel strike: the step just ended's substeps (exact: RK4 substeps; MuJoCo: timesteps)
+    #: whose torques met the effort limit (an ideal impulse in MuJoCo's 2-timestep pulse is
+    #: beyond it and counts; the exact engine's impact map has no substeps)
+    saturated_substeps: int = 0
 
 
 @dataclass(frozen=True)
@@ -154,6 +158,20 @@ class PlantBase:
         #: the latest EVENTS_KEPT events, oldest first (a long walk's memory stays bounded)
         self.events: collections.deque[PlantEvent] = collections.deque(maxlen=EVENTS_KEPT)
         self._push_done = self.config.push_time_s < 0 or self.config.push_impulse_ns == 0.0
+        #: substeps whose torques met the effort limit: in all, and in the current step
+        self.saturated_substeps = 0
+        self.step_saturated_substeps = 0
+
+    def _count_saturated(self, u, n: int = 1):
+        """Count n substeps with torques u (4, N m) if any meets the effort limit."""
+        if np.any(np.abs(u) >= self.effort_limit_nm * (1.0 - 1e-9)):
+            self.saturated_substeps += n
+            self.step_saturated_substeps += n
+
+    def _end_step_count(self) -> int:
+        """The current step's saturated substeps, the count restarted (at a heel strike)."""
+        n, self.step_saturated_substeps = self.step_saturated_substeps, 0
+        return n
 
     def saturate(self, u) -> np.ndarray:
         """Torques clipped to the effort limit (both signs)."""
