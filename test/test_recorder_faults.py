@@ -198,6 +198,7 @@ class _Killer:
     def __init__(self, at_step: int):
         self.at = f"step {at_step:3d}"
         self.lines, self.pid, self.sim_s = [], None, None
+        self.kill_wall_s = self.noticed_wall_s = None
 
     def __call__(self, line: str) -> None:
         self.lines.append(line)
@@ -205,7 +206,10 @@ class _Killer:
             self.pid = int(line.rsplit("process ", 1)[1].rstrip(")"))
         if line.startswith(self.at) and self.sim_s is None:
             os.kill(self.pid, signal.SIGKILL)
+            self.kill_wall_s = time.monotonic()
             self.sim_s = float(line.split("t =")[1].split()[0])
+        if "recorder process died" in line and self.noticed_wall_s is None:
+            self.noticed_wall_s = time.monotonic()
 
 
 def test_sigkill_of_the_recorder_child_mid_walk(tmp_path, domain):
@@ -224,10 +228,14 @@ def test_sigkill_of_the_recorder_child_mid_walk(tmp_path, domain):
     assert killer.sim_s is not None, killer.lines
     assert r["recorder_error"] == "the recorder process died (killed by SIGKILL)"
     assert r["bag_finished"] is False and r["steps_walked"] == 3 and not r["fell"]
-    # noticed 3-6 control ticks after the kill here (10 runs; the kernel's teardown of the
-    # child takes ~5-15 ms)
+    # noticed 3-6 control ticks after the kill on an idle machine (10 runs), 23 once in CI under
+    # load: the kernel's teardown of the child takes ~5-15 ms of wall time, whatever a tick
+    # costs; so the bound is on the wall time from the kill to the line saying so, and the
+    # walk stops at once after it (a few ticks, never a step)
     ticks = round((r["sim_time_s"] - killer.sim_s) / CONTROL_PERIOD_S)
-    assert 0 <= ticks <= 20, ticks
+    assert ticks >= 0, ticks
+    assert killer.noticed_wall_s - killer.kill_wall_s < 0.25, killer.lines
+    assert ticks < 300, ticks                      # less than half a step (600 ticks)
     said = [line for line in killer.lines if "recorder process died" in line]
     assert len(said) == 1 and f"biped bag recover {bag}" in said[0], killer.lines
 
