@@ -15,7 +15,7 @@ from biped_controller.control.config import MODES
 from biped_controller.sim.config import ENGINES
 from biped_controller.sim.pacing import PACES
 from biped_planner.checks import OneLineParser, arg_type, integer, number
-from biped_planner.gait import METHODS, TORSO_MODES, GaitSpec, PlannerOptions
+from biped_planner.gait import IMPULSE_MODELS, METHODS, TORSO_MODES, GaitSpec, PlannerOptions
 
 EXIT_BAD_INPUT = 2
 
@@ -91,7 +91,8 @@ def _spec_from_args(args, robot):
              "touchdown_speed_mps": args.touchdown_speed}
     return GaitSpec.for_robot(robot).replace(
         **{k: v for k, v in given.items() if v is not None}, use_impulse=not args.no_impulse,
-        modes=args.modes, method=args.method, torso=args.torso)
+        modes=args.modes, method=args.method, torso=args.torso,
+        impulse_model=args.impulse_model, pulse_duration_s=args.pulse_duration)
 
 
 def _planner_from_args(args):
@@ -125,6 +126,13 @@ def _cmd_plan(args) -> int:
         f"{plan.com_height_range_m * 100:.2f} cm, "
         f"max |ankle torque| {plan.max_abs_ankle_torque:.2g} N m"
         f"{_cot_text(plan)}\n")
+    if plan.success and spec.impulse_model == "pulse":
+        limit = planner.model.effort_limit
+        sys.stdout.write(
+            f"  pulse over {spec.pulse_duration_s * 1e3:g} ms: torques "
+            f"{[round(float(x), 3) for x in plan.pulse_torque_nm()]} N m, peak demand "
+            f"{plan.peak_demand_nm():.2f} N m of {limit:g} (1 kHz), the joints left behind "
+            f"the ideal jump by at most {plan.pulse_lag_bound_rad() * 1e3:.2f} mrad\n")
     if args.json:
         from biped_planner.fileio import write_text_atomic
 
@@ -174,6 +182,11 @@ def _add_gait_arguments(p):
                         f"robot's; Table 1: {d.touchdown_speed_mps})")
     p.add_argument("--torso", default=d.torso, choices=TORSO_MODES,
                    help="exact or linear (the paper's Eq. 27)")
+    p.add_argument("--impulse-model", default=d.impulse_model, choices=IMPULSE_MODELS,
+                   help="the switch impulses: ideal (zero time, the paper's) or pulse (torque "
+                        "pulses du/D at the step's start, within the effort limit)")
+    p.add_argument("--pulse-duration", type=float, default=d.pulse_duration_s, metavar="S",
+                   help=f"pulse: the impulses' duration D (s; default {d.pulse_duration_s})")
     p.add_argument("--method", default=d.method, choices=METHODS, help="the transcription")
     p.add_argument("--nodes", type=int, default=PlannerOptions.nodes, metavar="K",
                    help="Chebyshev-Lobatto intervals")
