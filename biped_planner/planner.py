@@ -187,11 +187,13 @@ class Planner:
 
         def geometry(g):
             return (g.stride_m, g.period_s, g.swing_height_m, g.touchdown_speed_mps,
-                    g.modes, g.use_impulse)
+                    g.modes, g.use_impulse, g.impulse_model, g.pulse_duration_s)
 
         # Measured: a warm start from another stride or period often makes the first QP
         # infeasible (the legs were at full reach), and Gauss-Newton SQP converges linearly in
         # any case, so warm starts are used only for the same step geometry (e.g. another W).
+        # And for the same impulse model: the ideal request warm-started from the pulse gait
+        # converged to another local optimum (J 12.89 against 11.42 from the default guess).
         if warm is not None and warm.success and geometry(warm.spec) == geometry(spec):
             same = warm.spec.replace(request_id="") == spec.replace(request_id="")
             lam = warm.multipliers if same else None

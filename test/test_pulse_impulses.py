@@ -100,3 +100,11 @@ def test_a_pulse_plan_survives_the_wire(pulse_plan):
     old = plan_to_msg(pulse_plan)
     old.impulse_model, old.pulse_duration_s = "", 0.0          # recorded before the fields
     assert plan_from_msg(old).spec.impulse_model == "ideal"
+
+
+def test_a_pulse_plan_is_no_warm_start_for_an_ideal_request():
+    """One planner, the pulse gait first: the ideal request still finds the golden optimum
+    (warm-started from the pulse gait it converged to another, J 12.89)."""
+    planner = Planner()
+    assert planner.plan(GaitSpec(impulse_model="pulse")).success
+    assert planner.plan(GaitSpec()).cost == pytest.approx(11.4238, abs=1e-4)
