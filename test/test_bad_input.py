@@ -40,6 +40,8 @@ CLI_CASES = [
     (["bench", "engines", "--steps", "3"], "steps"),
     (["bench", "engines", "--plot", "{tmp}/engines.txt"], "plot"),
     (["bench", "engines", "--plot", "/dev/null/engines.png"], "plot"),
+    (["bench", "impulses", "--steps", "0"], "steps"),
+    (["bench", "impulses", "--plot", "{tmp}/impulses.txt"], "plot"),
     (["bench", "memory", "--walk-steps", "0"], "walk-steps"),
     (["bench", "planner", "--repeats", "0"], "repeats"),
     (["bench", "replay"], "bag"),

@@ -240,6 +240,12 @@ def _cmd_bench(args) -> int:
         bench_engines(steps=args.steps if args.steps is not None else 20, out=say,
                       plot=args.plot)
         return 0
+    if args.what == "impulses":
+        from biped_controller.app.bench.impulses import DEFAULT_STEPS, bench_impulses
+
+        bench_impulses(steps=args.steps if args.steps is not None else DEFAULT_STEPS, out=say,
+                       plot=args.plot)
+        return 0
     if args.what == "profile":
         from biped_controller.app.bench.profile import bench_profile
 
@@ -398,7 +404,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks that print measured figures")
     p.add_argument("what", choices=["planner", "loop", "profile", "recorder", "replay",
-                                    "memory", "engines"])
+                                    "memory", "engines", "impulses"])
     _add_robot_argument(p)                          # planner: the robot planned for
     p.add_argument("--bag", metavar="BAG",
                    help="replay: the bag (folder or .mcap) to replay; memory: the bag to analyse "
@@ -414,11 +420,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="planner, replay: runs per figure")
     p.add_argument("--steps", type=arg_type(integer, int, ge=1), default=None,
                    help="loop, profile: steps to walk (default 10); engines: steps each "
-                        "engine walks (default 20, at least 4); memory: steps of the recorded "
+                        "engine walks (default 20, at least 4); impulses: steps each gait "
+                        "walks in each engine (default 100); memory: steps of the recorded "
                         "walk (default 200)")
     p.add_argument("--plot", metavar="FILE.png",
                    help="engines: draw the step periods and the momentum mismatch per strike "
-                        "there")
+                        "there; impulses: the peak demanded torque per step")
     p.add_argument("--walk-steps", type=arg_type(integer, int, ge=1), default=None, metavar="N",
                    help="memory: instead, the resident set of 'biped demo --steps N --no-bag' "
                         "after warm-up, at the end and its growth per 1000 steps")
