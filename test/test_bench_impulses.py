@@ -21,6 +21,9 @@ WALK_ROWS = ("steps walked of 2", "max per-step peak demand (N m)",
 
 @pytest.mark.bench
 def test_the_four_way_table_command_runs(tmp_path, capsys):
+    from biped_planner.planner import plan_gait
+
+    before = plan_gait().cost
     png = tmp_path / "impulses.png"
     assert cli.main(["bench", "impulses", "--steps", "2", "--plot", str(png)]) == 0
     lines = capsys.readouterr().out.splitlines()
@@ -40,3 +43,5 @@ def test_the_four_way_table_command_runs(tmp_path, capsys):
     ratio = next(line for line in lines if line.startswith("pulse J vs no-impulse J"))
     assert all(name in ratio for name, _ in bench.GAITS if name.startswith("pulse"))
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # plan_gait's warm start is left alone: after a pulse plan it finds J 12.89, not 11.42
+    assert plan_gait().cost == pytest.approx(before, rel=1e-6)

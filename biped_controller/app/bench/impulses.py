@@ -1,8 +1,10 @@
 """``biped bench impulses``: the switch impulses an ideal model asks for against those real
 motors can deliver, side by side in one run (issue 15).
 
-Five gaits of the default request (:func:`~biped_planner.planner.plan_gait`, S = 0.2 m,
-t_f = 0.6 s, W = 10), in column order (:data:`GAITS`):
+Five gaits of the default request (S = 0.2 m, t_f = 0.6 s, W = 10), in column order
+(:data:`GAITS`), each planned from the default guess (:func:`plan_cold`: not warm-started from
+the plan before, so no figure depends on the order, and ``plan_gait``'s own last plan is left
+alone):
 
 * ``ideal``: the paper's zero-time joint impulses du at the leg switch (``GaitSpec()``);
 * ``no impulse``: the paper's Fig. 4 (``use_impulse=False``: the waist without its odd sine
@@ -60,6 +62,8 @@ IDEAL_AS_PULSE_S = 0.002
 LOSS_SAMPLES = 2001
 #: The default steps per walk.
 DEFAULT_STEPS = 100
+#: plan_cold's Planner (made on first use).
+_PLANNER = None
 _LABEL = 58
 _COLUMN = 13
 
@@ -120,6 +124,21 @@ def _equivalent_weight(plan) -> float | None:
     return plan.spec.impulse_weight + float(w[0]) / plan.spec.pulse_duration_s
 
 
+def plan_cold(spec):
+    """``spec`` planned from the default guess, by a Planner of this module's own (the built
+    solvers are shared by every Planner of the process). Measured: warm-started from a pulse
+    plan (or the ideal one at W = 135), the default request converges to another local optimum
+    (J 12.89 against 11.42), so :func:`~biped_planner.planner.plan_gait`, which warm-starts
+    from its last plan, would give figures that depend on what was planned before, here and in
+    whatever runs after this bench in the process."""
+    from biped_planner.planner import Planner
+
+    global _PLANNER
+    if _PLANNER is None:
+        _PLANNER = Planner()
+    return _PLANNER.plan(spec, use_last=False)
+
+
 def settled_period_s(result) -> float:
     """Mean duration (s) of the steps after the first SETTLING_STEPS (nan if none)."""
     durations = np.diff([0.0, *result.step_times])[SETTLING_STEPS:]
@@ -135,7 +154,6 @@ def bench_impulses(steps: int = DEFAULT_STEPS, out=print, plot=None) -> dict:
     from biped_planner import checks
     from biped_planner.fileio import check_output_file
     from biped_planner.gait import GaitSpec
-    from biped_planner.planner import plan_gait
 
     steps = checks.integer("steps", steps, ge=1)
     if plot is not None:
@@ -144,14 +162,14 @@ def bench_impulses(steps: int = DEFAULT_STEPS, out=print, plot=None) -> dict:
             raise checks.FieldError(f"plot: must be a .png file, got {str(plot)!r}")
     rows = []
     for name, changes in GAITS:
-        plan = plan_gait(GaitSpec(**changes))
+        plan = plan_cold(GaitSpec(**changes))
         if not plan.success:
             raise RuntimeError(f"the {name} gait did not plan: {plan.message}")
         row = GaitRow(name, plan, _plan_figures(plan))
         weight = _equivalent_weight(plan)
         row.figures["W_equivalent"] = weight if weight is not None else math.nan
         if weight is not None:
-            ideal = plan_gait(GaitSpec(impulse_weight=weight))
+            ideal = plan_cold(GaitSpec(impulse_weight=weight))
             row.figures["ideal_at_W_equivalent"] = ideal if ideal.success else None
         rows.append(row)
     for row in rows:
