@@ -64,12 +64,15 @@ def ros2msg_schema(type_name: str) -> str:
     return text
 
 
-def write_bag(folder: Path, records, skip=(), compression: str = "zstd") -> Path:
+def write_bag(folder: Path, records, skip=(), compression: str = "zstd",
+              schemas=None) -> Path:
     """A rosbag2 folder (metadata.yaml + <folder>_0.mcap) of (topic, type_name, msg, t_ns),
-    written in the order given, in chunks of 1 MiB (mcap's default) with CRCs."""
+    written in the order given, in chunks of 1 MiB (mcap's default) with CRCs. ``schemas``:
+    {type_name: ros2msg text} instead of the installed definitions (an older message)."""
     from mcap.writer import CompressionType, Writer
     from rclpy.serialization import serialize_message
 
+    schemas_given = schemas
     folder.mkdir(parents=True)
     mcap_path = folder / f"{folder.name}_0.mcap"
     counts, types = {}, {}
@@ -81,8 +84,8 @@ def write_bag(folder: Path, records, skip=(), compression: str = "zstd") -> Path
             if topic in skip:
                 continue
             if type_name not in schemas:
-                schemas[type_name] = w.register_schema(type_name, "ros2msg",
-                                                       ros2msg_schema(type_name).encode())
+                text = (schemas_given or {}).get(type_name) or ros2msg_schema(type_name)
+                schemas[type_name] = w.register_schema(type_name, "ros2msg", text.encode())
             if topic not in channels:
                 channels[topic] = w.register_channel(topic, "cdr", schemas[type_name])
             w.add_message(channels[topic], log_time=t_ns, publish_time=t_ns,
@@ -117,7 +120,8 @@ def simulate(plan, steps: int, plant_config=None, description=None, names=None, 
     """The closed loop without ROS, producing the messages of the demo's nodes in lockstep:
     /robot_description (``description``; default: ``biped_urdf`` of the plan's robot), then
     the plant's state at t (clock, joint_states, imu, contact), the controller's answer stamped
-    t (command, walker_state), then one control period. The joint states and commands name
+    t (command, walker_state: with the demanded torques and the step's saturated periods, as
+    controller_node), then one control period. The joint states and commands name
     the physical joints ``names`` (PHYSICAL_JOINTS order; default: PHYSICAL_JOINTS) with the
     values multiplied by ``signs`` (default: +1 each), as a URDF robot's plant and controller
     send them. Returns (records, plant)."""
@@ -162,7 +166,7 @@ def simulate(plan, steps: int, plant_config=None, description=None, names=None, 
     text = biped_urdf(model.params) if description is None else description
     recs = [("/biped/gait_plan", "biped_msgs/msg/GaitPlan", plan_to_msg(plan, stamp=Time()), 0),
             ("/robot_description", "std_msgs/msg/String", String(data=text), 0)]
-    step = 0
+    step, saturated = 0, 0              # the step's control periods beyond the effort limit
     while True:
         st, ns = stamp(plant.t)
         recs.append(("/clock", "rosgraph_msgs/msg/Clock", Clock(clock=st), ns))
@@ -186,7 +190,7 @@ def simulate(plan, steps: int, plant_config=None, description=None, names=None, 
         recs.append(("/biped/contact", "biped_msgs/msg/ContactState", cs, ns))
         # the controller's answer (as controller_node.control)
         if plant.step_index != step:
-            step = plant.step_index
+            step, saturated = plant.step_index, 0
             ctl.start_step(plant.t, plant.q, plant.qd, step)
         leg = plant.stance_leg
         ws = WalkerState(joint_names=list(ACTUATED_JOINTS), step_index=step, stance_leg=leg,
@@ -197,14 +201,17 @@ def simulate(plan, steps: int, plant_config=None, description=None, names=None, 
         ws.feedback.velocities = plant.qd[1:5].tolist()
         if plant.fallen:
             u, du = ctl.safe_output(plant.qd), np.zeros(4)
+            demand = u
             ws.mode, ws.reason = "stopped", f"robot fell: {plant.fall_reason}"
         else:
             o = ctl.compute(plant.t, plant.q, plant.qd)
-            u, du = o.u, o.du_switch
+            u, du, demand = o.u, o.du_switch, o.demand
             ws.mode = "walking"
             ws.reference.positions, ws.error.positions = o.reference.tolist(), o.error.tolist()
             ws.error.velocities, ws.phase = o.error_rate.tolist(), float(o.phase)
         ws.output.effort = [float(x) for x in u]
+        saturated += bool(np.max(np.abs(demand)) > model.effort_limit)
+        ws.demanded_effort, ws.saturated_periods = [float(x) for x in demand], saturated
         cmd = JointCommand(joint_names=[names[i] for i in act],
                            effort=phys4(u, leg), switch_impulse=phys4(du, leg), step_index=step)
         cmd.header.stamp = st
@@ -291,6 +298,83 @@ def test_costs_against_the_plan(run, report):
     # measured: the walk's COT 1.4e-4 above the plan's, its distance 1.1e-6 m off
     assert e["cost_of_transport"] == pytest.approx(e["plan_cost_of_transport"], rel=4.5e-4)
     assert e["distance_m"] == pytest.approx(STEPS * plan.spec.stride_m, abs=3.3e-6)
+
+
+def test_torque_demand_per_step(run, report):
+    """Per step of the walker states (issue 15 item 3): the peak |demanded torque| before the
+    clip, the controller's saturated periods and the sent torques, against the effort limit;
+    in report.json, report.md and the terminal summary."""
+    plan, recs, _ = run
+    rep, out = report
+    td = rep["torque_demand"]
+    limit = plan.evaluator().model.effort_limit
+    assert td["recorded"] is True and td["effort_limit_nm"] == limit
+    peaks = {}                          # of the messages themselves, per step
+    for topic, _, m, _ in recs:
+        if topic == "/biped/walker_state":
+            peaks[m.step_index] = max(peaks.get(m.step_index, 0.0),
+                                      *(abs(x) for x in m.demanded_effort))
+    steps = td["steps"]
+    assert [s["step_index"] for s in steps] == sorted(peaks) == list(range(STEPS + 1))
+    # the last step is the answer to the plant's last state alone
+    assert [s["complete"] for s in steps] == [True] * STEPS + [False]
+    assert steps[-1]["samples"] == 1
+    assert [s["peak_demand_nm"] for s in steps] == [peaks[k] for k in range(STEPS + 1)]
+    # measured 2026-12-24: 4.83-4.90 N m a whole step, 0.2-1.6 % above the plan's peak
+    # torque (4.82 N m), of the 40 N m limit
+    for s in steps[:-1]:
+        assert s["peak_demand_nm"] == pytest.approx(plan.peak_demand_nm(), rel=0.05), steps
+    assert td["max_peak_demand_nm"] == max(peaks.values()) < limit
+    assert td["total_saturated_periods"] == 0
+    assert all(s["saturated_periods"] == 0 == s["periods_over_limit"] for s in steps), steps
+    for s in steps:                     # below the limit nothing is clipped
+        assert s["peak_output_nm"] == pytest.approx(s["peak_demand_nm"], abs=1e-12)
+    md = (out / "report.md").read_text()
+    assert "## Torque demand per step" in md and "not recorded" not in md
+    assert f"| 0 | yes | {steps[0]['samples']} | {steps[0]['peak_demand_nm']:.4g} | 0 | 0 |" in md
+    line = next(x for x in summary_lines(rep) if x.startswith("torque demand"))
+    assert line.startswith(f"torque demand: peak {td['max_peak_demand_nm']:.3g} N m") \
+        and "0 saturated" in line, line
+
+
+@pytest.mark.parametrize("how", ["old schema", "empty field"])
+def test_a_bag_from_before_demanded_effort_is_analysed(run, report, tmp_path, how):
+    """A walker state without demanded_effort: a bag recorded before the field existed (its
+    schema has neither new field: the messages here carry them as trailing bytes, which its
+    decoder leaves unread, as the old ones ended there) or with the field empty. The bag is
+    analysed; the demand and the saturated periods are "not recorded", the sent torques are."""
+    import copy
+
+    _, recs, _ = run
+    text = ros2msg_schema("biped_msgs/msg/WalkerState")
+    old = "\n".join(line for line in text.splitlines()
+                    if not line.startswith(("float64[] demanded_effort",
+                                            "uint32 saturated_periods")))
+    assert len(old.splitlines()) == len(text.splitlines()) - 2
+    schemas = None
+    if how == "old schema":
+        schemas = {"biped_msgs/msg/WalkerState": old}
+    else:
+        recs = [(topic, kind, copy.deepcopy(m), t) if topic == "/biped/walker_state"
+                else (topic, kind, m, t) for topic, kind, m, t in recs]
+        for topic, _, m, _ in recs:
+            if topic == "/biped/walker_state":
+                m.demanded_effort, m.saturated_periods = [], 0
+    rep = analyze_bag(write_bag(tmp_path / "old", recs, schemas=schemas), tmp_path / "out")
+    full = report[0]
+    assert rep["problems"] == [] and rep["tracking"] == full["tracking"]
+    assert sorted(Path(f).name for f in rep["figures"]) == sorted(FIGURES)
+    td = rep["torque_demand"]
+    assert td["recorded"] is False and td["max_peak_demand_nm"] is None
+    assert td["total_saturated_periods"] is None
+    for s in td["steps"]:
+        assert s["peak_demand_nm"] is s["saturated_periods"] is s["periods_over_limit"] is None
+    assert ([s["peak_output_nm"] for s in td["steps"]]
+            == [s["peak_output_nm"] for s in full["torque_demand"]["steps"]])
+    assert any("no demanded_effort" in n for n in rep["notes"]), rep["notes"]
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "| 0 | yes |" in md and "| not recorded | not recorded | not recorded |" in md
+    assert any(x.startswith("torque demand: not recorded") for x in summary_lines(rep))
 
 
 def test_bag_without_walker_state_says_what_is_missing(run, tmp_path):
@@ -737,6 +821,48 @@ def test_sections_on_a_hand_built_run():
     assert costs.effort is None and costs.impulse is None
     assert costs.notes == ("J_H: skipped (no /biped/command)",)
     assert metrics.tracking(rd) is None and metrics.time_range(rd) == pytest.approx((0.0, 0.5))
+
+
+def test_torque_demand_on_a_hand_built_run():
+    """The torque demand's counting: per run of one step_index, the peak |demand| and the
+    periods over the limit from the demand, the controller's count (its largest: it runs
+    through the step), the peak sent torque; a step the bag starts in is not whole, a message
+    without a demand is not recorded."""
+    from types import SimpleNamespace
+
+    from biped_controller.analysis import metrics
+    from biped_controller.analysis.run import RunData, WalkerSeries
+
+    nan = math.nan
+    demand = np.array([[1.0, -2.0, 0, 0], [41.0, 0, 0, 0],                      # step 2
+                       [0, 0, -45.0, 0], [0, 0, 39.0, 0], [0, 0, 50.0, 0],     # step 3
+                       [nan] * 4])                                              # step 4
+    n = len(demand)
+    stamp_ns = np.arange(n, dtype=np.int64) * 1_000_000
+    four = np.zeros((n, 4))
+    walker = WalkerSeries(
+        stamp_ns=stamp_ns, time_s=stamp_ns * 1e-9, reference_rad=four, position_rad=four,
+        velocity_rad_s=four, error_rad=four, effort_nm=np.clip(demand, -40, 40),
+        phase=np.zeros(n), step_index=np.array([2, 2, 3, 3, 3, 4]), stance_leg=("left",) * n,
+        stride_m=np.zeros(n), period_s=np.zeros(n), fallen=np.zeros(n, bool),
+        mode=("walking",) * n, reason=("",) * n, demanded_effort_nm=demand,
+        saturated_periods=np.array([0, 1, 1, 1, 2, nan]))
+    rd = RunData(joints=None, contact=None, command=None, walker=walker, plan_msgs=(),
+                 chain=None)
+    td = metrics.torque_demand(rd, SimpleNamespace(effort_limit=40.0))
+    assert td.recorded and td.effort_limit_nm == 40.0 and td.notes == ()
+    s2, s3, s4 = td.steps
+    assert (s2.step_index, s2.samples, s2.complete) == (2, 2, False)    # the bag starts in it
+    assert (s2.peak_demand_nm, s2.saturated_periods, s2.periods_over_limit) == (41.0, 1, 1)
+    assert (s3.step_index, s3.samples, s3.complete) == (3, 3, True)
+    assert (s3.peak_demand_nm, s3.saturated_periods, s3.periods_over_limit) == (50.0, 2, 2)
+    assert s3.peak_output_nm == 40.0
+    assert (s4.step_index, s4.complete, s4.saturated_periods, s4.periods_over_limit) == (
+        4, False, None, None)
+    assert math.isnan(s4.peak_demand_nm)
+    assert td.max_peak_demand_nm == 50.0 and td.total_saturated_periods == 3
+    assert metrics.torque_demand(RunData(joints=None, contact=None, command=None, walker=None,
+                                         plan_msgs=(), chain=None), None) is None
 
 
 def test_a_plan_message_that_cannot_be_evaluated_is_a_problem(run):

@@ -19,10 +19,11 @@ The package, in the order of the data (all times are header stamps, i.e. sim tim
   ``/biped/gait_plan``), sorted by header stamp, and the chain coordinates of each joint state
   with the stance leg in force.
 * :mod:`.metrics`: free functions of the run data returning the steps, falls, plans,
-  tracking, efforts, energy and costs; its docstring says what comes from where (steps and
-  strides from ``/biped/contact``, energy and J_L from the commands' efforts times the
-  measured joint rates, J_H from the commands' switch impulses, the plan's numbers from
-  ``/biped/gait_plan``, ...).
+  tracking, efforts, energy, costs and the torque demand per step; its docstring says what
+  comes from where (steps and strides from ``/biped/contact``, energy and J_L from the
+  commands' efforts times the measured joint rates, J_H from the commands' switch impulses,
+  the plan's numbers from ``/biped/gait_plan``, the demanded torques from
+  ``/biped/walker_state``, ...).
 * :mod:`.figures`: one function per figure (:data:`FIGURES`); its docstring says what each
   draws from which topic.
 * :mod:`.report`: the report dict (report.json), ``report.md`` and the terminal summary.
@@ -89,10 +90,11 @@ def analyze_bag(bag_path, out_dir, *, robot=None, model=None,
         time_range_s=metrics.time_range(run), steps=steps, fall=metrics.fall(run), plans=plans,
         tracking=tracking, efforts=efforts,
         energy=metrics.energy(run, efforts, steps, plans, model),
-        costs=metrics.costs(run, efforts, steps, plans, model))
+        costs=metrics.costs(run, efforts, steps, plans, model),
+        torque_demand=metrics.torque_demand(run, model))
     present = set(bag.decoded)
     figures, skipped = draw_figures(out, present, run, steps, plans, tracking, model,
-                                    float(frame_period_s))
+                                    float(frame_period_s), results.torque_demand)
     rep = build_report(bag_path, bag, run, out, results, figures, skipped,
                        plans_evaluated=plan_from_msg is not None, robot=chosen)
     write_text_atomic(out / "report.json", json.dumps(rep, indent=1, allow_nan=False))

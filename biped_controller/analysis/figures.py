@@ -14,7 +14,9 @@ What comes from where:
   to chain coordinates with the stance leg of ``/biped/contact`` (``physical_to_chain``, in
   :mod:`.run`), the model's points / CoM, shifted by ``stance_foot_x_m``. The world points
   are computed once (:func:`world_points`) and passed to both.
-* steps.png: the strikes of :func:`.metrics.steps` and the plan in use at the start.
+* steps.png: the strikes of :func:`.metrics.steps` and the plan in use at the start; with
+  ``/biped/walker_state``, the peak torque per step (:func:`.metrics.torque_demand`: demanded
+  before the clip, and sent) against the effort limit.
 
 Conventions: time axes are header stamps (sim time, s); the heel strikes are grey vertical
 lines. Joint angles are drawn in degrees, of the actuated chain joints (ACTUATED_JOINTS)
@@ -33,7 +35,7 @@ import numpy as np
 from biped_planner.model.dynamics import POINT_NAMES
 from biped_planner.model.joints import ACTUATED_JOINTS, ACTUATED_PHYSICAL, other_leg
 
-from .metrics import PlanInfo, Plans, Steps, Tracking, plan_in_use
+from .metrics import PlanInfo, Plans, Steps, TorqueDemand, Tracking, plan_in_use
 from .read import T_COMMAND, T_CONTACT, T_JOINTS, T_WALKER
 from .run import ChainStates, CommandSeries, RunData, WalkerSeries
 
@@ -109,9 +111,11 @@ def missing_for(needs, present) -> str | None:
 
 
 def draw_figures(out_dir, present, run: RunData, steps: Steps, plans: Plans,
-                 tracking: Tracking | None, model, frame_period_s: float) -> tuple[list, dict]:
+                 tracking: Tracking | None, model, frame_period_s: float,
+                 torque_demand: TorqueDemand | None = None) -> tuple[list, dict]:
     """Draw every figure of :data:`FIGURES` whose topics are in ``present`` (the topics with
-    decoded messages) into ``out_dir``. Returns (paths written, {name: why skipped})."""
+    decoded messages) into ``out_dir`` (``torque_demand``: the peak torques per step of
+    steps.png; None: not drawn). Returns (paths written, {name: why skipped})."""
     out = Path(out_dir)
     strikes = steps.strikes
     missing_topics = {name: missing_for(needs, present) for name, needs in FIGURES.items()}
@@ -122,7 +126,7 @@ def draw_figures(out_dir, present, run: RunData, steps: Steps, plans: Plans,
     def draw_steps(path):
         start_ns = steps.interval_start_ns
         plan = plan_in_use(plans, run.walker, int(start_ns[0])) if start_ns is not None else None
-        return steps_figure(path, strikes, plan)
+        return steps_figure(path, strikes, plan, torque_demand)
 
     draw = {
         "joint_tracking.png": lambda path: joint_tracking(path, run.walker, strikes),
@@ -273,13 +277,19 @@ def paths(path, world: WorldPoints | None, strikes) -> str | None:
     return _save(fig, path)
 
 
-def steps_figure(path, strikes, plan: PlanInfo | None) -> str | None:
+def steps_figure(path, strikes, plan: PlanInfo | None,
+                 demand: TorqueDemand | None = None) -> str | None:
     """Duration and stride of each step, against the plan's t_f and S (``plan``: the plan in
-    use at the start; None: not drawn)."""
+    use at the start; None: not drawn); with ``demand``, a third panel: the peak |torque| of
+    each step, demanded before the clip and sent, with the effort limit."""
     if not strikes:
         return "no step change in the bag"
     n = [e.step_index for e in strikes]
-    fig, axes = _figure(2, 1, (8, 6), sharex=True)
+    rows = 3 if demand is not None and demand.steps else 2
+    # durations and strides at the strike ending them; the torques at their own step (its own x)
+    fig, axes = _figure(rows, 1, (8, 3 * rows))
+    axes[1].sharex(axes[0])
+    axes[0].tick_params(labelbottom=False)
     axes[0].plot(n, [e.duration_s for e in strikes], "o-", color="C0", label="actual")
     axes[0].set_ylabel("step duration (s)")
     axes[0].set_title("Steps: duration (strike to strike) and stride (change of stance_foot_x_m)")
@@ -291,7 +301,23 @@ def steps_figure(path, strikes, plan: PlanInfo | None) -> str | None:
         axes[1].axhline(plan.stride_m, color="k", ls="--", lw=0.8, label="plan S")
         axes[0].legend(fontsize=8)
         axes[1].legend(fontsize=8)
-    axes[1].xaxis.get_major_locator().set_params(integer=True)
+    if rows == 3:
+        ax = axes[2]
+        k = [s.step_index for s in demand.steps]
+        if demand.recorded:
+            ax.plot(k, [s.peak_demand_nm for s in demand.steps], "o-", color="C3",
+                    label="demanded (before the clip)")
+        ax.plot(k, [s.peak_output_nm for s in demand.steps], "s--", color="C0", ms=4,
+                label="sent (output)" if demand.recorded else "sent (output; demand not "
+                                                              "recorded)")
+        ax.axhline(demand.effort_limit_nm, color="r", ls=":", lw=1.0,
+                   label=f"effort limit {demand.effort_limit_nm:g} N m")
+        ax.set_ylim(bottom=0.0)
+        ax.set_ylabel("peak |torque| (N m)")
+        ax.set_xlabel("step (step k: from strike k to strike k + 1; the last may be partial)")
+        ax.legend(fontsize=8)
+    for ax in axes[1:]:
+        ax.xaxis.get_major_locator().set_params(integer=True)
     return _save(fig, path)
 
 

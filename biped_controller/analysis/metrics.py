@@ -29,6 +29,12 @@ What comes from where:
   before the strike (the one in force), W = the ``impulse_weight`` of the plan in use.
 * the plan's numbers: the ``/biped/gait_plan`` messages (``cost_continuous``,
   ``cost_impulse``; the plan rebuilt with ``plan_from_msg`` for its positive work and COT).
+* torque demand per step: ``/biped/walker_state`` grouped by its ``step_index`` (the
+  controller's steps): the peak |``demanded_effort``| (the law's torques before the clip), the
+  step's ``saturated_periods`` (the controller's count of periods beyond the effort limit, the
+  largest of the step's messages: the count runs through the step), the peak |``output.
+  effort``| (after the clip); a bag recorded before ``demanded_effort`` existed has the output
+  alone (the demand "not recorded").
 """
 from __future__ import annotations
 
@@ -255,6 +261,40 @@ class Costs:
     notes: tuple = ()
 
 
+@dataclass(frozen=True)
+class StepDemand:
+    """The torques of one step of the walker states (one ``step_index``)."""
+
+    step_index: int               #: the controller's step (step k: strike k to strike k + 1)
+    samples: int                  #: walker states of the step
+    #: the step ended at a strike in the bag (a later step follows) and started at one (or
+    #: is step 0): a whole step
+    complete: bool
+    #: max over the step of |demanded_effort| (N m, before the clip); NaN: not recorded
+    peak_demand_nm: float
+    #: the controller's control periods of the step with a demand beyond the effort limit
+    #: (the largest count of the step's messages); None: not recorded
+    saturated_periods: int | None
+    #: periods of the step in the bag whose max |demanded_effort| exceeds the effort limit
+    #: (counted here from the demand, the limit of the analysis' model); None: not recorded
+    periods_over_limit: int | None
+    peak_output_nm: float         #: max over the step of |output.effort| (N m, after the clip)
+
+
+@dataclass(frozen=True)
+class TorqueDemand:
+    """The controller's demanded torques per step against the effort limit
+    (:func:`torque_demand`)."""
+
+    source: str
+    effort_limit_nm: float        #: the model's effort limit (N m)
+    recorded: bool                #: some walker state carries ``demanded_effort``
+    steps: tuple                  #: StepDemand of each step, in order
+    max_peak_demand_nm: float | None      #: over the steps; None: not recorded
+    total_saturated_periods: int | None   #: over the steps; None: not recorded
+    notes: tuple = ()
+
+
 # ============================================================================ metrics
 def time_range(run: RunData) -> tuple[float, float] | None:
     """(first, last) stamp over the joint, contact, command and walker series (s)."""
@@ -419,6 +459,49 @@ def tracking(run: RunData) -> Tracking | None:
     return Tracking(joints=ACTUATED_JOINTS, samples=int(ok.sum()),
                     source=f"{T_WALKER} error.positions", rms_error_rad=rms,
                     max_abs_error_rad=max_abs)
+
+
+def torque_demand(run: RunData, model) -> TorqueDemand | None:
+    """Per step of the walker states (a run of one ``step_index``): the peak |demanded torque|
+    before the clip, the controller's saturated periods, the periods over ``model``'s effort
+    limit counted from the demand, the peak |output torque|; None without walker states.
+    Every mode's message counts (the damping of safe mode is a demand too)."""
+    w = run.walker
+    if w is None:
+        return None
+    limit = float(model.effort_limit)
+    demand = np.abs(w.demanded_effort_nm)
+    has_demand = np.isfinite(demand).all(axis=1)
+    output = np.abs(w.effort_nm)
+    n_rows = len(w.step_index)
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(w.step_index) != 0) + 1, [n_rows]])
+    out = []
+    for n, (a, b) in enumerate(zip(starts[:-1], starts[1:], strict=True)):
+        rows = slice(int(a), int(b))
+        k = has_demand[rows]
+        peaks = demand[rows][k].max(axis=1) if k.any() else np.zeros(0)
+        counts = w.saturated_periods[rows][k]
+        outs = output[rows]
+        outs = outs[np.isfinite(outs).all(axis=1)]
+        step = int(w.step_index[a])
+        out.append(StepDemand(
+            step_index=step, samples=int(b - a),
+            complete=bool(b < n_rows and (n > 0 or step == 0)),
+            peak_demand_nm=float(peaks.max()) if len(peaks) else math.nan,
+            saturated_periods=int(counts.max()) if len(counts) else None,
+            periods_over_limit=int((peaks > limit).sum()) if len(peaks) else None,
+            peak_output_nm=float(outs.max()) if len(outs) else math.nan))
+    recorded = bool(has_demand.any())
+    notes = () if recorded else (
+        f"{T_WALKER}: no demanded_effort (a bag recorded before the field existed): the torque "
+        f"demand and saturated periods are not recorded, the output torques are",)
+    peaks = [s.peak_demand_nm for s in out if math.isfinite(s.peak_demand_nm)]
+    counts = [s.saturated_periods for s in out if s.saturated_periods is not None]
+    return TorqueDemand(
+        source=f"{T_WALKER} demanded_effort, saturated_periods, output.effort, by step_index",
+        effort_limit_nm=limit, recorded=recorded, steps=tuple(out),
+        max_peak_demand_nm=max(peaks) if peaks else None,
+        total_saturated_periods=sum(counts) if counts else None, notes=notes)
 
 
 def efforts(run: RunData) -> Efforts:

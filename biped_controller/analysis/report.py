@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import Costs, Efforts, Energy, Fall, Plans, Steps, Tracking
+from .metrics import Costs, Efforts, Energy, Fall, Plans, Steps, TorqueDemand, Tracking
 from .read import T_WALKER, TOPICS, BagData
 from .robot import AnalysisRobot
 from .run import RunData
@@ -37,6 +37,7 @@ class RunMetrics:
     efforts: Efforts
     energy: Energy | None
     costs: Costs
+    torque_demand: TorqueDemand | None = None   #: None: no walker states
 
 
 def build_report(bag_path, bag: BagData, run: RunData, out_dir, results: RunMetrics, figures: list,
@@ -55,8 +56,10 @@ def build_report(bag_path, bag: BagData, run: RunData, out_dir, results: RunMetr
     if not plans_evaluated:
         notes.append("biped_msgs is not importable: the plan is not re-evaluated "
                      "(its costs are read from the message)")
-    for result in (results.steps, results.fall, results.plans, results.efforts, results.costs):
-        notes.extend(result.notes)
+    for result in (results.steps, results.fall, results.plans, results.efforts, results.costs,
+                   results.torque_demand):
+        if result is not None:
+            notes.extend(result.notes)
     rep: dict = {"bag": str(bag_path), "files": bag.files, "out_dir": str(out_dir),
                  "topics": {t: bag.counts.get(t, 0) for t in sorted(set(bag.counts) | set(TOPICS))},
                  "types": dict(sorted(bag.types.items())),
@@ -74,7 +77,15 @@ def build_report(bag_path, bag: BagData, run: RunData, out_dir, results: RunMetr
     rep["tracking"] = asdict(results.tracking) if results.tracking is not None else None
     rep["energy"] = _given(asdict(results.energy)) if results.energy is not None else None
     rep["costs"] = _costs_entry(results.costs)
+    rep["torque_demand"] = (_torque_entry(results.torque_demand)
+                            if results.torque_demand is not None else None)
     return clean(rep)
+
+
+def _torque_entry(demand: TorqueDemand) -> dict:
+    """The torque demand's entry: per step, its numbers (null: not recorded)."""
+    out = {k: v for k, v in asdict(demand).items() if k != "notes"}
+    return out
 
 
 def _given(entries: dict) -> dict:
@@ -168,6 +179,9 @@ def summary_lines(rep: dict) -> list[str]:
     if "J_H_per_switch_mean" in c:
         lines.append(f"J_H per switch {_f(c.get('J_H_per_switch_mean'))} "
                      f"(plan {_f(c.get('plan_J_H'))})")
+    td = rep.get("torque_demand") or {}
+    if td:
+        lines.append(_torque_line(td))
     e = rep.get("energy") or {}
     if e:
         lines.append(f"positive work per step {_f(e.get('mean_positive_work_per_step_j'))} J, "
@@ -183,6 +197,21 @@ def summary_lines(rep: dict) -> list[str]:
                      "and evaluated (of a damaged bag: its readable part)")
         lines += [f"problem: {p}" for p in problems]
     return lines
+
+
+def _torque_line(td: dict) -> str:
+    """``torque demand: peak 6.62 N m (step 3) of the 40 N m limit, 0 saturated periods``."""
+    limit = f"the {td['effort_limit_nm']:g} N m limit"
+    if not td["recorded"]:
+        peak = max((s["peak_output_nm"] for s in td["steps"]
+                    if s["peak_output_nm"] is not None), default=None)
+        return (f"torque demand: not recorded (a bag from before the field); peak output "
+                f"{_f(peak, '.3g')} N m of {limit}")
+    worst = max((s for s in td["steps"] if s["peak_demand_nm"] is not None),
+                key=lambda s: s["peak_demand_nm"])
+    return (f"torque demand: peak {_f(td['max_peak_demand_nm'], '.3g')} N m (step "
+            f"{worst['step_index']}) of {limit}, {td['total_saturated_periods']} saturated "
+            f"control period(s)")
 
 
 def _robot_line(robot: dict | None) -> str:
@@ -215,6 +244,7 @@ def markdown_lines(rep: dict) -> list[str]:
         md.append("**Missing:** " + ", ".join(f"`{t}`" for t in rep["missing_topics"]) + ".")
         md.append("")
     md += _markdown_steps(rep)
+    md += _markdown_torque(rep)
     md += _markdown_tracking(rep)
     md += _markdown_energy(rep)
     md += _markdown_costs(rep)
@@ -265,6 +295,33 @@ def _markdown_steps(rep: dict) -> list[str]:
                       f"{_f(e['duration_s'], '.4f')} | {_f(e['stance_foot_x_m'], '.4f')} | "
                       f"{_f(e['stride_m'], '.4f')} |")
         md.append("")
+    return md
+
+
+def _markdown_torque(rep: dict) -> list[str]:
+    md = ["## Torque demand per step", ""]
+    td = rep.get("torque_demand")
+    if not td:
+        return md + [f"Skipped: no `{T_WALKER}`.", ""]
+    md += [f"From `{T_WALKER}` by its step index: the controller's torques before the "
+           f"effort-limit clip (`demanded_effort`), its control periods whose demand exceeded "
+           f"the limit (`saturated_periods`), the periods of the bag over the limit counted "
+           f"from the demand, and the torques sent (`output.effort`, after the clip). Effort "
+           f"limit {td['effort_limit_nm']:g} N m.", ""]
+    if not td["recorded"]:
+        md += ["The demand is **not recorded** (a bag from before `demanded_effort` existed).",
+               ""]
+    md += ["| step | whole | walker states | peak demand (N m) | saturated periods | "
+           "periods over the limit | peak output (N m) |",
+           "|---:|---|---:|---:|---:|---:|---:|"]
+    for s in td["steps"]:
+        def given(x, fmt):
+            return "not recorded" if x is None else f"{x:{fmt}}"
+
+        md.append(f"| {s['step_index']} | {'yes' if s['complete'] else 'no'} | {s['samples']} | "
+                  f"{given(s['peak_demand_nm'], '.4g')} | {given(s['saturated_periods'], 'd')} | "
+                  f"{given(s['periods_over_limit'], 'd')} | {_f(s['peak_output_nm'], '.4g')} |")
+    md.append("")
     return md
 
 

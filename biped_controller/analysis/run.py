@@ -120,6 +120,12 @@ class WalkerSeries:
     fallen: np.ndarray            #: (N,) bool
     mode: tuple                   #: (N,) "walking", "safe" or "stopped"
     reason: tuple                 #: (N,) str: why the mode (e.g. "robot fell: ...")
+    #: (N, 4) the torques demanded before the effort-limit clip (``demanded_effort``, N m);
+    #: NaN where the message has none (a bag recorded before the field existed)
+    demanded_effort_nm: np.ndarray
+    #: (N,) the step's control periods so far whose demand exceeded the effort limit
+    #: (``saturated_periods``); NaN where the demand is not recorded
+    saturated_periods: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -385,16 +391,22 @@ class _WalkerBuilder(_Builder):
                  "error_rad": ("error", "positions"), "effort_nm": ("output", "effort")}
     COLUMNS = {**{name: ("d", _N_ACTUATED) for name in _ACTUATED}, "phase": ("d", 1),
                "step_index": ("q", 1), "stride_m": ("d", 1), "period_s": ("d", 1),
-               "fallen": ("b", 1)}
+               "fallen": ("b", 1), "demanded_effort_nm": ("d", _N_ACTUATED),
+               "saturated_periods": ("d", 1)}
     TEXT = ("stance_leg", "mode", "reason")
 
     def add(self, m) -> None:
         names = list(m.joint_names)
+        # absent from a bag recorded before the fields existed (its schema has none)
+        demand = _by_name(names, getattr(m, "demanded_effort", ()), ACTUATED_JOINTS)
+        recorded = not all(math.isnan(x) for x in demand)
         self.row(m, **{name: _by_name(names, getattr(getattr(m, point), attr), ACTUATED_JOINTS)
                        for name, (point, attr) in self._ACTUATED.items()},
                  phase=float(m.phase), step_index=int(m.step_index), stance_leg=m.stance_leg,
                  stride_m=float(m.stride_m), period_s=float(m.period_s), fallen=bool(m.fallen),
-                 mode=m.mode, reason=m.reason)
+                 mode=m.mode, reason=m.reason, demanded_effort_nm=demand,
+                 saturated_periods=float(getattr(m, "saturated_periods", 0)) if recorded
+                 else math.nan)
 
     def series(self) -> WalkerSeries | None:
         rows = self.rows()
@@ -405,7 +417,9 @@ class _WalkerBuilder(_Builder):
             phase=self.column("phase", rows), step_index=self.column("step_index", rows),
             stance_leg=self.texts("stance_leg", rows), stride_m=self.column("stride_m", rows),
             period_s=self.column("period_s", rows), fallen=self.column("fallen", rows),
-            mode=self.texts("mode", rows), reason=self.texts("reason", rows))
+            mode=self.texts("mode", rows), reason=self.texts("reason", rows),
+            demanded_effort_nm=self.column("demanded_effort_nm", rows),
+            saturated_periods=self.column("saturated_periods", rows))
 
 
 def chain_states(joints: JointSeries | None, contact: ContactSeries | None,
