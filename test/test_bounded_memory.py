@@ -20,7 +20,8 @@ DEPTH = 4
 #: Items of one container followed into (the first ones: enough for nested structures).
 ITEMS_FOLLOWED = 8
 #: Growth a container may have per extra step (entries or array elements). What grows per step
-#: today: the plant node's events and footholds (1 each a step here; 2 with a push).
+#: today: the plant node's events, footholds, step times and saturated substeps, the controller
+#: node's peak demands and saturated periods (1 each a step here; events 2 with a push).
 PER_STEP_ALLOWANCE = 4
 _SIZED = (list, tuple, collections.deque, dict, set, frozenset)
 

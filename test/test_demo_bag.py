@@ -38,6 +38,43 @@ def test_analysis_of_the_demo_bag(demo_run):
     assert (Path(a["dir"]) / "report.md").exists() and (Path(a["dir"]) / "report.json").exists()
 
 
+def test_torque_accounting_of_the_demo(demo_run):
+    """Issue 15 item 3 over ROS: every walker state carries the demand before the clip and the
+    step's saturated periods; the summary (``--json``) has per step the controller's peak
+    demand and saturated periods and the plant's saturated substeps, one entry a step; the
+    analysis has the peak demand per step. The default (ideal) plan in the exact engine:
+    within the limit, nothing saturated."""
+    import json
+
+    import numpy as np
+    from rosbags.highlevel import AnyReader
+
+    r = demo_run
+    n, limit = r["steps_walked"], r["effort_limit_nm"]
+    assert len(r["peak_demand_nm"]) == len(r["saturated_periods"]) == n
+    assert len(r["saturated_substeps"]) == len(r["step_times_s"]) == n
+    # measured 2026-12-24: 4.83-4.90 N m a step of the 40 N m limit
+    assert 0 < max(r["peak_demand_nm"]) < limit, r["peak_demand_nm"]
+    assert r["saturated_periods"] == [0] * n and r["saturated_substeps"] == [0] * n
+    peaks = {}
+    with AnyReader([Path(r["bag"])]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/biped/walker_state"]
+        for conn, _t, raw in reader.messages(connections=conns):
+            m = reader.deserialize(raw, conn.msgtype)
+            assert len(m.demanded_effort) == 4 and m.saturated_periods == 0
+            peak = float(np.max(np.abs(m.demanded_effort)))
+            # below the limit nothing is clipped: the output is the demand
+            if peak < limit:
+                np.testing.assert_array_equal(m.output.effort, m.demanded_effort)
+            peaks[m.step_index] = max(peaks.get(m.step_index, 0.0), peak)
+    assert [peaks[k] for k in range(n)] == r["peak_demand_nm"]
+    report = json.loads((Path(r["analysis"]["dir"]) / "report.json").read_text())
+    td = report["torque_demand"]
+    assert td["recorded"] and td["effort_limit_nm"] == limit
+    assert [s["peak_demand_nm"] for s in td["steps"][:n]] == r["peak_demand_nm"]
+    assert [s["saturated_periods"] for s in td["steps"][:n]] == r["saturated_periods"]
+
+
 def test_biped_analyze_command_on_the_demo_bag(demo_run, tmp_path):
     import json
     import subprocess
@@ -154,6 +191,14 @@ def test_biped_demo_engine_mujoco_walks_and_its_bag_is_analysed(tmp_path, domain
     assert len(periods) == 19 and periods.max() < 0.593, periods
     np.testing.assert_allclose(np.diff(result["footholds_m"]), result["config"]["stride_m"],
                                atol=6e-4)
+    # torque accounting: the controller's demand within the limit, but MuJoCo's plant applies
+    # the ideal plan's impulses as a 2-timestep pulse beyond it (measured: 2 substeps a step)
+    assert len(result["peak_demand_nm"]) == len(result["saturated_substeps"]) == 20
+    assert max(result["peak_demand_nm"]) <= result["effort_limit_nm"]
+    assert result["saturated_periods"] == [0] * 20
+    assert all(k >= 1 for k in result["saturated_substeps"]), result["saturated_substeps"]
+    line = f"plant substeps at the limit {sum(result['saturated_substeps'])}"
+    assert "peak |tau|" in r.stdout and line in r.stdout, r.stdout[-2000:]
     out = tmp_path / "analysis"
     a = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "analyze", str(bag),
                         "--out", str(out)], capture_output=True, text=True, timeout=300,

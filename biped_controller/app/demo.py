@@ -3,9 +3,12 @@ executor, over topics.
 
 The nodes are the same classes ``ros2 run`` starts; here they share an executor (and a ROS
 context of their own, on ``DemoConfig.domain_id``). The plant runs in lockstep, so the run is
-deterministic. Progress: a line per step. The summary (and ``--json``) reports steps walked,
-falls, RMS tracking error per joint, the dominant eigenvalue of the nominal loop's
-step-to-step map (finite differences, without ROS), sim and wall time, and the plans used.
+deterministic. Progress: a line per step (with the step's peak demanded torque). The summary
+(and ``--json``) reports steps walked, falls, RMS tracking error per joint, the dominant
+eigenvalue of the nominal loop's step-to-step map (finite differences, without ROS), sim and
+wall time, the plans used, and per step the torque accounting: the controller's peak demand
+before the clip (``peak_demand_nm``) and its control periods beyond the effort limit
+(``saturated_periods``), the plant's substeps at the limit (``saturated_substeps``).
 With a bag, the recorder runs in a child process (:mod:`biped_controller.app.recorder_process`)
 and the start-up plan waits until it has matched every publisher.
 The plant's pace is ``DemoConfig.pace``: ``"fast"`` (the default, as fast as the loop goes) or
@@ -409,9 +412,13 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
                 if p.step_index != last_step and plant.started:
                     last_step, progress_wall = p.step_index, time.perf_counter()
                     if last_step > 0:
+                        # the step just ended's peak demand: complete (lockstep: the command
+                        # that walked it to the strike has been computed)
+                        peak = controller.step_peak_demand_nm(last_step - 1)
                         progress(f"step {last_step:3d}  t = {p.t:6.3f} s  stance "
                                  f"{p.stance_leg:<5}  x = {p.stance_foot_x:6.3f} m  plan S = "
-                                 f"{controller.controller.plan.spec.stride_m} m")
+                                 f"{controller.controller.plan.spec.stride_m} m"
+                                 + (f"  peak |tau| {peak:.2f} N m" if peak is not None else ""))
                     if cfg.replan_stride_m and last_step == cfg.replan_at_step and not replanned:
                         req = GaitRequest(stride_m=float(cfg.replan_stride_m),
                                           period_s=float(cfg.period_s),
@@ -512,9 +519,10 @@ def _summary(cfg: DemoConfig, planner, controller, plant, demo_sent, wall_s: flo
     p = plant.plant
     sent = sum((n.messages_sent for n in (planner, controller, plant, *others)),
                collections.Counter(demo_sent))
+    ctl = controller.summary()
     return {
         "steps_walked": int(p.step_index), "fell": bool(p.fallen), "fall_reason": p.fall_reason,
-        "rms_tracking_error_rad": controller.summary()["rms_tracking_error_rad"],
+        "rms_tracking_error_rad": ctl["rms_tracking_error_rad"],
         "sim_time_s": float(p.t), "wall_time_s": float(wall_s),
         "real_time_factor": float(p.t / wall_s) if wall_s > 0 else float("nan"),
         "plans_used": int(controller.plans_taken),
@@ -523,6 +531,12 @@ def _summary(cfg: DemoConfig, planner, controller, plant, demo_sent, wall_s: flo
         "messages_per_topic": dict(sent),
         "step_times_s": list(plant.step_times_s),
         "footholds_m": [float(x) for x in plant.footholds],
+        # torque accounting per step (entry k: step k, strike k to k + 1): the controller's
+        # peak |demand| before the clip (N m) and its periods beyond the effort limit, the
+        # plant's substeps at the limit
+        "effort_limit_nm": ctl["effort_limit_nm"],
+        "peak_demand_nm": ctl["peak_demand_nm"], "saturated_periods": ctl["saturated_periods"],
+        "saturated_substeps": list(plant.saturated_substeps),
         # to the histogram's resolution (LogHistogram: 0.5 %)
         "controller_latency_s": {"p50": controller.latency_s.percentile(50),
                                  "p99": controller.latency_s.percentile(99)},
@@ -542,6 +556,11 @@ def summary_lines(r: dict) -> list[str]:
              f"sim {r['sim_time_s']:.2f} s in {r['wall_time_s']:.2f} s wall: "
              f"{r['real_time_factor']:.2f}x real time",
              f"plans used {r['plans_used']}, replans requested {r['replans_requested']}"]
+    if r.get("peak_demand_nm"):
+        lines.append(f"torque: peak demand {max(r['peak_demand_nm']):.2f} N m (limit "
+                     f"{r['effort_limit_nm']:g} N m), control periods beyond the limit "
+                     f"{sum(r['saturated_periods'])}, plant substeps at the limit "
+                     f"{sum(r['saturated_substeps'])}")
     if "step_map_eigenvalue" in r:
         lam = r["step_map_eigenvalue"]
         lines.append(f"step-to-step map, dominant |eigenvalue|: {lam:.3f}" if lam is not None

@@ -165,11 +165,13 @@ def run_processes(steps: int, *, work_dir: str | os.PathLike | None = None, **op
     bag) go to ``work_dir`` (None: a temporary folder, removed at the end).
 
     Returns ``steps``, ``fell``, ``fall_reason``, ``footholds_m`` (world x of each heel strike's
-    new stance foot, m), ``step_times_s`` (sim time of each heel strike, s), ``sim_time_s``,
-    ``ticks`` (control periods walked), ``wall_time_s`` (the module docstring),
-    ``real_time_factor``, ``messages_per_topic`` (what the plant sent, per topic: its
-    summary), ``walker_states_received`` (by this module), ``controller`` (the controller's
-    summary: RMS tracking error, plans used; None if it wrote none), ``exit_codes`` (per
+    new stance foot, m), ``step_times_s`` (sim time of each heel strike, s),
+    ``saturated_substeps`` (per heel strike: the plant's substeps at the effort limit in the step
+    it ended), ``sim_time_s``, ``ticks`` (control periods walked), ``wall_time_s`` (the module
+    docstring), ``real_time_factor``, ``messages_per_topic`` (what the plant sent, per topic:
+    its summary), ``walker_states_received`` (by this module), ``controller`` (the
+    controller's summary: RMS tracking error, plans used, the peak demand and saturated
+    periods per step; None if it wrote none), ``exit_codes`` (per
     executable; 0: stopped by the SIGINT), ``messages_recorded`` (with ``record``: per topic,
     in the finished bag). Before anything starts, :class:`~biped_controller.app.demo.DomainInUse`
     if another graph publishes the walk's topics in the domain (as ``biped demo``: two graphs
@@ -354,6 +356,7 @@ def _walk(cfg: ProcessesConfig, context, procs, logs, plant_json: Path, bag: Pat
     ticks = int(round(plant["sim_time_s"] / CONTROL_PERIOD_S))
     return {"steps": plant["steps"], "fell": plant["fell"], "fall_reason": plant["fall_reason"],
             "footholds_m": plant["footholds_m"], "step_times_s": plant["step_times_s"],
+            "saturated_substeps": plant["saturated_substeps"],
             "sim_time_s": plant["sim_time_s"], "ticks": ticks, "wall_time_s": wall_s,
             "real_time_factor": plant["sim_time_s"] / wall_s if wall_s > 0 else float("nan"),
             "messages_per_topic": plant["messages_per_topic"],

@@ -8,7 +8,10 @@ Topics
   sub  /biped/plant_state     biped_msgs/PlantState: the robot's state (joint state and
                               contact, one stamp); each one triggers one control step
   pub  /biped/command         biped_msgs/JointCommand, stamp = the state it answers
-  pub  /biped/walker_state    biped_msgs/WalkerState at the control rate
+  pub  /biped/walker_state    biped_msgs/WalkerState at the control rate: with the torques
+                              demanded before the effort-limit clip (``demanded_effort``)
+                              and the step's control periods whose demand exceeded the
+                              limit so far (``saturated_periods``, restarted at each step)
   pub  /biped/gait_request    biped_msgs/GaitRequest when the gait adjustment asks for a replan
 A second publisher of its inputs while walking (another graph in the same ROS domain) is
 warned about once per new count (:class:`biped_controller.nodes.plant_node.PublisherWatch`).
@@ -137,6 +140,13 @@ class ControllerNode(Node):
         self.replans_requested = 0
         self.tracking = RunningRms(4)   # output error (4, rad) of every control step
         self.latency_s = LogHistogram()  # wall time of each control callback (s)
+        #: torque accounting, per step (the state's step_index) ended: the peak |demand|
+        #: before the clip (N m) and the control periods whose demand exceeded the effort limit
+        self.peak_demand_nm: list[float] = []
+        self.saturated_periods: list[int] = []
+        self._account_step = None       # the step being accounted (None: none yet) ...
+        self._step_peak_nm = 0.0        # ... its peak |demand| so far (N m)
+        self._step_saturated = 0        # ... and its periods beyond the limit so far
 
     # ------------------------------------------------------------------ parameters
     def _on_config(self, config: ControllerConfig, names) -> None:
@@ -204,12 +214,14 @@ class ControllerNode(Node):
         if c.fallen:
             self.mode, self.reason = WalkerState.MODE_STOPPED, f"robot fell: {c.fall_reason}"
         if self.controller is None or self.mode != WalkerState.MODE_WALKING:
+            # zeros before a plan, damping in safe mode: not clipped here, the demand is u
             u = np.zeros(4) if self.controller is None else self.controller.safe_output(qd)
             cmd.effort = _f64(self.joints.command_to_wire(u, c.stance_leg))
             cmd.switch_impulse = [0.0] * 4
             self.pub_cmd.publish(cmd)
             self._last_cmd = cmd
-            self._publish_state(stamp, c, q, qd, None, u)
+            self._account(c.step_index, u)
+            self._publish_state(stamp, c, q, qd, None, u, u)
             return
         if self._step_index != c.step_index:
             self._on_touchdown(t, q, qd, c)
@@ -219,7 +231,33 @@ class ControllerNode(Node):
         self.pub_cmd.publish(cmd)
         self._last_cmd = cmd
         self.tracking.add(out.error)
-        self._publish_state(stamp, c, q, qd, out, out.u)
+        self._account(c.step_index, out.demand)
+        self._publish_state(stamp, c, q, qd, out, out.u, out.demand)
+
+    def _account(self, step_index: int, demand) -> None:
+        """Torque accounting of one control period: a new step index closes the step being
+        accounted (its peak |demand| and saturated periods appended), then this period's
+        demand (4, N m, before the clip) counts for its step: its peak max |demand|, and a
+        period whose peak exceeds the effort limit of the controller's model (as ``run_loop``
+        of :mod:`biped_controller.app.closed_loop` counts)."""
+        if self._account_step is not None and step_index != self._account_step:
+            self.peak_demand_nm.append(self._step_peak_nm)
+            self.saturated_periods.append(self._step_saturated)
+            self._step_peak_nm, self._step_saturated = 0.0, 0
+        self._account_step = step_index
+        peak = float(np.max(np.abs(demand)))
+        self._step_peak_nm = max(self._step_peak_nm, peak)
+        self._step_saturated += peak > self.model.effort_limit
+
+    def step_peak_demand_nm(self, step_index: int) -> float | None:
+        """The peak |demand| of step ``step_index`` (N m): of the steps ended, or of the one
+        being accounted (in lockstep complete once the plant has left it: its last command
+        has been computed); None if not accounted."""
+        if 0 <= step_index < len(self.peak_demand_nm):
+            return self.peak_demand_nm[step_index]
+        if step_index == self._account_step:
+            return self._step_peak_nm
+        return None
 
     def _on_touchdown(self, t, q, qd, c: ContactState):
         first = self._step_index is None
@@ -242,11 +280,13 @@ class ControllerNode(Node):
                                        f"t_f = {wanted[1]} s")
         self._touchdown = (t, c.stance_foot_x_m)
 
-    def _publish_state(self, stamp, c, q, qd, out, u):
+    def _publish_state(self, stamp, c, q, qd, out, u, demand):
         msg = self._msg.walker_state
         msg.header.stamp = stamp
         msg.feedback.positions, msg.feedback.velocities = _f64(q[1:5]), _f64(qd[1:5])
         msg.output.effort = _f64(u)
+        msg.demanded_effort = _f64(demand)
+        msg.saturated_periods = int(self._step_saturated)
         if out is not None:
             msg.reference.positions = _f64(out.reference)
             msg.error.positions, msg.error.velocities = _f64(out.error), _f64(out.error_rate)
@@ -274,17 +314,24 @@ class ControllerNode(Node):
             self.get_logger().warning(self.reason)
             if self._contact is not None:
                 c = self._contact
-                self._publish_state(c.header.stamp, c, np.zeros(5), np.zeros(5), None, np.zeros(4))
+                self._publish_state(c.header.stamp, c, np.zeros(5), np.zeros(5), None, np.zeros(4),
+                                    np.zeros(4))
 
 
     def summary(self) -> dict:
         """The run seen from the controller: control steps, steps, RMS tracking error per joint
-        (rad), plans used, replans requested."""
+        (rad), plans used, replans requested; per step ended (entry k: step k, from strike k
+        to strike k + 1; the step in progress at the end is not in them) the peak |demanded
+        torque| before the clip (N m) and the control periods whose demand exceeded the effort
+        limit (``effort_limit_nm``, the controller's model's)."""
         rms = self.tracking.rms()
         return {"control_steps": self.tracking.count, "steps": self._step_index or 0,
                 "rms_tracking_error_rad": dict(zip(ACTUATED_JOINTS, (float(x) for x in rms),
                                                    strict=True)),
-                "plans_used": self.plans_taken, "replans_requested": self.replans_requested}
+                "plans_used": self.plans_taken, "replans_requested": self.replans_requested,
+                "effort_limit_nm": float(self.model.effort_limit),
+                "peak_demand_nm": list(self.peak_demand_nm),
+                "saturated_periods": list(self.saturated_periods)}
 
     def destroy_node(self):
         """Write the summary (parameter ``summary_json``) and destroy the node."""

@@ -235,9 +235,11 @@ class PlantNode(Node):
         # the messages, made once and filled per tick (a publish serializes at once)
         self._msg = _StateMessages(self.joints.names)
         self._last_publish_wall = time.monotonic()
-        #: per step, the results: heel-strike times (sim s) and footholds (world x, m)
+        #: per step, the results: heel-strike times (sim s), footholds (world x, m) and the
+        #: substeps of the step the strike ended whose torques met the effort limit
         self.step_times_s: list[float] = []
         self.footholds: list[float] = []
+        self.saturated_substeps: list[int] = []
         self.publisher_watch = PublisherWatch(self, ("biped/command", "biped/gait_plan"))
         wall = rclpy.clock.Clock()
         if self.lockstep:
@@ -305,6 +307,7 @@ class PlantNode(Node):
             if ev.kind == "heel_strike":
                 self.step_times_s.append(float(ev.time_s))
                 self.footholds.append(self.plant.stance_foot_x)
+                self.saturated_substeps.append(int(ev.saturated_substeps))
         self.publish_paced()
 
     def publish_paced(self):
@@ -339,13 +342,16 @@ class PlantNode(Node):
 
     def summary(self) -> dict:
         """The run seen from the plant: steps, fall, sim time (s), footholds (world x, m),
-        step times (sim time of each heel strike, s), messages sent per topic, the pace and its
-        lag figures (s; None when fast: see
+        step times (sim time of each heel strike, s), saturated substeps (per heel strike: the
+        step it ended's substeps whose torques met the effort limit; exact: RK4 substeps,
+        MuJoCo: timesteps; :class:`~biped_controller.sim.protocol.PlantEvent`), messages sent
+        per topic, the pace and its lag figures (s; None when fast: see
         :meth:`~biped_controller.sim.pacing.PaceSchedule.summary`)."""
         p = self.plant
         return {"steps": int(p.step_index), "fell": bool(p.fallen), "fall_reason": p.fall_reason,
                 "sim_time_s": float(p.t), "footholds_m": [float(x) for x in self.footholds],
                 "step_times_s": list(self.step_times_s),
+                "saturated_substeps": list(self.saturated_substeps),
                 "messages_per_topic": dict(self.messages_sent), **self.pace.summary()}
 
     def write_summary(self):
