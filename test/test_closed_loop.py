@@ -57,6 +57,35 @@ def test_push_at_mid_step_then_ten_more_steps(plan, impulse_ns, engine):
     assert sum(t > push_time for t in r.step_times) >= 10
 
 
+@pytest.fixture(scope="module")
+def pulse_plan():
+    """The default gait with impulse_model pulse, from a planner of its own (a planner warm
+    starts from its last plan: the session's, or plan_gait's, would plan differently after)."""
+    from biped_planner.planner import Planner
+
+    p = Planner().plan(GaitSpec(impulse_model="pulse"))
+    assert p.success, p.message
+    return p
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_pulse_plan_stays_within_the_effort_limit(pulse_plan, engine):
+    """Honest torque accounting (issue 15 item 3): with impulse_model pulse the controller's
+    demand before any clip stays within the effort limit at every control period of 20 steps,
+    and neither plant has a substep at the limit (the ideal plan's impulse, a 2-timestep pulse
+    in MuJoCo, is beyond it: test_demo_bag's MuJoCo demo counts it)."""
+    r = run_loop(pulse_plan, 20, PlantConfig(engine=engine))
+    assert not r.fell and r.steps == 20, r.fall_reason
+    assert len(r.peak_demand_nm) == len(r.saturated_periods) == len(r.saturated_substeps) == 20
+    limit = pulse_plan.evaluator().model.effort_limit
+    # measured 2026-12-24: 6.52-6.71 N m (exact), 6.53-6.65 N m (MuJoCo) a step, of 40 N m;
+    # at most 2.8 % above the plan's peak demand (6.53 N m)
+    assert max(r.peak_demand_nm) <= limit
+    np.testing.assert_allclose(r.peak_demand_nm, pulse_plan.peak_demand_nm(), rtol=0.085)
+    assert sum(r.saturated_periods) == 0 and sum(r.saturated_substeps) == 0, (
+        r.saturated_periods, r.saturated_substeps)
+
+
 def test_new_plan_is_taken_at_a_step_boundary(planner, plan):
     longer = planner.plan(GaitSpec(stride_m=1.2 * plan.spec.stride_m))
     assert longer.success, longer.message
