@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from biped_controller.control.accounting import DemandAccount
 from biped_controller.control.config import CONTROL_PERIOD_S, ControllerConfig
 from biped_controller.control.gait_adjust import GaitAdjuster
 from biped_controller.control.law import WalkingController
@@ -81,23 +82,17 @@ def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
     tracking = RunningRms(4)                # bounded: nothing is kept per tick
     posts, times, footholds, replans = [], [], [], []
     last_touchdown = (0.0, plant.stance_foot_x)
-    peaks, over, sat = [], [], []
-    step_peak, step_over = 0.0, 0
-    limit = ctl.model.effort_limit
+    account, sat = DemandAccount(ctl.model.effort_limit), []
     wall0 = time.perf_counter()
     while plant.step_index < steps and not plant.fallen and plant.t < max_time_s:
         out = ctl.compute(plant.t, plant.q, plant.qd)
         tracking.add(out.error)
-        peak = float(np.max(np.abs(out.demand)))
-        step_peak = max(step_peak, peak)
-        step_over += peak > limit
+        account.add(out.demand)
         events = plant.advance(out.u, out.du_switch, control_period_s)
         for ev in events:
             if ev.kind == "heel_strike":
-                peaks.append(step_peak)
-                over.append(step_over)
+                account.close_step()
                 sat.append(ev.saturated_substeps)
-                step_peak, step_over = 0.0, 0
             if ev.kind == "heel_strike" and not plant.fallen:
                 posts.append((plant.q.copy(), plant.qd.copy()))
                 times.append(ev.time_s)
@@ -119,8 +114,9 @@ def run_loop(plan: Plan, steps: int, plant_config: PlantConfig | None = None,
     return LoopResult(steps=plant.step_index, fell=plant.fallen, fall_reason=plant.fall_reason,
                       sim_time_s=plant.t, wall_time_s=time.perf_counter() - wall0,
                       tracking=tracking, post_impact_states=posts, step_times=times,
-                      footholds_m=footholds, replans=replans, peak_demand_nm=peaks,
-                      saturated_periods=over, saturated_substeps=sat)
+                      footholds_m=footholds, replans=replans,
+                      peak_demand_nm=account.peak_demand_nm,
+                      saturated_periods=account.saturated_periods, saturated_substeps=sat)
 
 
 def step_map_eigenvalue(plan: Plan, controller_config: ControllerConfig | None = None,

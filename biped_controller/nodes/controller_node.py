@@ -43,6 +43,7 @@ from biped_msgs.msg import (
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from biped_controller.control.accounting import DemandAccount
 from biped_controller.control.config import ControllerConfig
 from biped_controller.control.gait_adjust import AdjustConfig, GaitAdjuster
 from biped_controller.control.law import WalkingController
@@ -142,11 +143,7 @@ class ControllerNode(Node):
         self.latency_s = LogHistogram()  # wall time of each control callback (s)
         #: torque accounting, per step (the state's step_index) ended: the peak |demand|
         #: before the clip (N m) and the control periods whose demand exceeded the effort limit
-        self.peak_demand_nm: list[float] = []
-        self.saturated_periods: list[int] = []
-        self._account_step = None       # the step being accounted (None: none yet) ...
-        self._step_peak_nm = 0.0        # ... its peak |demand| so far (N m)
-        self._step_saturated = 0        # ... and its periods beyond the limit so far
+        self.account = DemandAccount(self.model.effort_limit)
 
     # ------------------------------------------------------------------ parameters
     def _on_config(self, config: ControllerConfig, names) -> None:
@@ -235,29 +232,15 @@ class ControllerNode(Node):
         self._publish_state(stamp, c, q, qd, out, out.u, out.demand)
 
     def _account(self, step_index: int, demand) -> None:
-        """Torque accounting of one control period: a new step index closes the step being
-        accounted (its peak |demand| and saturated periods appended), then this period's
-        demand (4, N m, before the clip) counts for its step: its peak max |demand|, and a
-        period whose peak exceeds the effort limit of the controller's model (as ``run_loop``
-        of :mod:`biped_controller.app.closed_loop` counts)."""
-        if self._account_step is not None and step_index != self._account_step:
-            self.peak_demand_nm.append(self._step_peak_nm)
-            self.saturated_periods.append(self._step_saturated)
-            self._step_peak_nm, self._step_saturated = 0.0, 0
-        self._account_step = step_index
-        peak = float(np.max(np.abs(demand)))
-        self._step_peak_nm = max(self._step_peak_nm, peak)
-        self._step_saturated += peak > self.model.effort_limit
+        """Torque accounting of one control period (:class:`DemandAccount`, as ``run_loop``
+        counts): a new step index closes the step being accounted."""
+        self.account.add(demand, step_index)
 
     def step_peak_demand_nm(self, step_index: int) -> float | None:
         """The peak |demand| of step ``step_index`` (N m): of the steps ended, or of the one
         being accounted (in lockstep complete once the plant has left it: its last command
         has been computed); None if not accounted."""
-        if 0 <= step_index < len(self.peak_demand_nm):
-            return self.peak_demand_nm[step_index]
-        if step_index == self._account_step:
-            return self._step_peak_nm
-        return None
+        return self.account.peak_of(step_index)
 
     def _on_touchdown(self, t, q, qd, c: ContactState):
         first = self._step_index is None
@@ -286,7 +269,7 @@ class ControllerNode(Node):
         msg.feedback.positions, msg.feedback.velocities = _f64(q[1:5]), _f64(qd[1:5])
         msg.output.effort = _f64(u)
         msg.demanded_effort = _f64(demand)
-        msg.saturated_periods = int(self._step_saturated)
+        msg.saturated_periods = int(self.account.step_saturated)
         if out is not None:
             msg.reference.positions = _f64(out.reference)
             msg.error.positions, msg.error.velocities = _f64(out.error), _f64(out.error_rate)
@@ -330,8 +313,8 @@ class ControllerNode(Node):
                                                    strict=True)),
                 "plans_used": self.plans_taken, "replans_requested": self.replans_requested,
                 "effort_limit_nm": float(self.model.effort_limit),
-                "peak_demand_nm": list(self.peak_demand_nm),
-                "saturated_periods": list(self.saturated_periods)}
+                "peak_demand_nm": list(self.account.peak_demand_nm),
+                "saturated_periods": list(self.account.saturated_periods)}
 
     def destroy_node(self):
         """Write the summary (parameter ``summary_json``) and destroy the node."""
