@@ -34,6 +34,18 @@ def test_demo_walks_20_steps_over_topics(domain):
     np.testing.assert_allclose(np.diff(r["footholds_m"]), STRIDE_M, atol=1.5e-6)
 
 
+def test_the_pulse_gait_over_topics_keeps_within_the_motors(domain):
+    """impulse_model pulse from the planner node's parameter to the controller over the
+    GaitPlan: 6 steps, every step's demand within the effort limit (measured 6.53-6.70 N m of
+    40), no period beyond it, no plant substep at it."""
+    r = run_demo(DemoConfig(steps=6, impulse_model="pulse", eigenvalue=False, bag_dir=None,
+                            domain_id=domain, probe_s=0), **QUIET)
+    assert r["steps_walked"] == 6 and not r["fell"], r["fall_reason"]
+    assert r["config"]["impulse_model"] == "pulse"
+    assert len(r["peak_demand_nm"]) == 6 and max(r["peak_demand_nm"]) < r["effort_limit_nm"]
+    assert sum(r["saturated_periods"]) == 0 and sum(r["saturated_substeps"]) == 0
+
+
 @pytest.mark.slow
 def test_replanning_request_on_the_topic_is_taken_at_a_step_boundary(domain):
     longer_m = 1.2 * STRIDE_M

@@ -293,7 +293,8 @@ def _cmd_demo(args) -> int:
                      replan_at_step=args.replan_at_step, eigenvalue=not args.no_eigenvalue,
                      bag_dir=None if args.no_bag else (args.bag or ""),
                      domain_id=args.domain_id, robot=args.robot, namespace=args.namespace,
-                     pace=args.pace, engine=args.engine)
+                     pace=args.pace, engine=args.engine, impulse_model=args.impulse_model,
+                     pulse_duration_s=args.pulse_duration)
     cfg.validated(robot)                             # bad input: exit 2 before anything starts
     if args.json:                                    # the results must not be lost at the end
         check_output_file("json", args.json)
@@ -453,6 +454,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"default: the robot's default gait; Table 1: {d.stride_m}")
     p.add_argument("--period", type=float, metavar="S",
                    help=f"default: the robot's default gait; Table 1: {d.period_s}")
+    p.add_argument("--impulse-model", default=d.impulse_model, choices=IMPULSE_MODELS,
+                   help="the planner's switch impulses: ideal (zero time) or pulse (torque "
+                        "pulses within the effort limit)")
+    p.add_argument("--pulse-duration", type=float, default=d.pulse_duration_s, metavar="S",
+                   help=f"pulse: the impulses' duration (s; default {d.pulse_duration_s})")
     p.add_argument("--json", metavar="FILE")
     p.add_argument("--mass-scale", type=float, metavar="X",
                    help="scale every link's mass and inertia")

@@ -97,6 +97,8 @@ class DemoConfig:
     steps: int = 20
     stride_m: float = GaitSpec.stride_m
     period_s: float = GaitSpec.period_s
+    impulse_model: str = GaitSpec.impulse_model   # the planner's: ideal or pulse
+    pulse_duration_s: float = GaitSpec.pulse_duration_s
     mass_factors: tuple = (1.0,) * 5          # per chain link, on mass and inertia
     push_ns: float = 0.0
     push_time_s: float | None = None          # None: the middle of the 5th step
@@ -124,7 +126,9 @@ class DemoConfig:
         Returns self."""
         leg_length_m = robot.leg_length_m
         checks.integer("steps", self.steps, ge=1, le=MAX_STEPS)
-        GaitSpec(stride_m=self.stride_m, period_s=self.period_s).validated(robot)
+        GaitSpec(stride_m=self.stride_m, period_s=self.period_s,
+                 impulse_model=self.impulse_model,
+                 pulse_duration_s=self.pulse_duration_s).validated(robot)
         checks.numbers("mass_factors", self.mass_factors, length=5, gt=0)
         checks.number("push_ns", self.push_ns)
         if self.push_time_s is not None:
@@ -350,6 +354,8 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
         planner = PlannerNode(context=context, cli_args=remaps, parameter_overrides=robot + [
             Parameter("stride_m", value=float(cfg.stride_m)),
             Parameter("period_s", value=float(cfg.period_s)),
+            Parameter("impulse_model", value=str(cfg.impulse_model)),
+            Parameter("pulse_duration_s", value=float(cfg.pulse_duration_s)),
             Parameter("plan_at_startup", value=False)])
         # (the controller stamps with the state it answers, its timers are wall)
         controller = ControllerNode(context=context, cli_args=remaps, parameter_overrides=robot + [
@@ -422,6 +428,8 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
                     if cfg.replan_stride_m and last_step == cfg.replan_at_step and not replanned:
                         req = GaitRequest(stride_m=float(cfg.replan_stride_m),
                                           period_s=float(cfg.period_s),
+                                          impulse_model=str(cfg.impulse_model),
+                                          pulse_duration_s=float(cfg.pulse_duration_s),
                                           request_id=f"replan-S{cfg.replan_stride_m}")
                         request_pub.publish(req)
                         replanned = True
@@ -543,7 +551,9 @@ def _summary(cfg: DemoConfig, planner, controller, plant, demo_sent, wall_s: flo
         "config": {"steps": cfg.steps, "stride_m": cfg.stride_m, "period_s": cfg.period_s,
                    "mass_factors": list(cfg.mass_factors), "push_ns": cfg.push_ns,
                    "push_time_s": cfg.push_time if cfg.push_ns else None, "mode": cfg.mode,
-                   "pace": cfg.pace, "engine": cfg.engine},
+                   "pace": cfg.pace, "engine": cfg.engine,
+                   "impulse_model": cfg.impulse_model,
+                   "pulse_duration_s": cfg.pulse_duration_s},
     }
 
 
