@@ -162,7 +162,7 @@ class GaitSpec:
     #: The dimensions of the robot-dependent fields (:mod:`.model.scales`).
     ROBOT_SCALED = {"stride_m": scales.LENGTH, "period_s": scales.TIME,
                     "impulse_weight": scales.RATE, "swing_height_m": scales.LENGTH,
-                    "touchdown_speed_mps": scales.SPEED}
+                    "touchdown_speed_mps": scales.SPEED, "pulse_duration_s": scales.TIME}
 
     @classmethod
     def for_robot(cls, robot: RobotParams) -> "GaitSpec":

@@ -164,9 +164,11 @@ def test_a_robot_files_default_gait_is_the_default_request():
     assert rabbit.swing_height_m == pytest.approx(0.08, rel=1e-12)
     assert rabbit.touchdown_speed_mps == pytest.approx(0.05 * r2, rel=1e-12)
     assert rabbit.impulse_weight == pytest.approx(10 / r2, rel=1e-12)
-    assert GaitSpec.for_robot(load_robot("table1_x2")) == GaitSpec(
+    x2 = GaitSpec.for_robot(load_robot("table1_x2"))
+    assert x2.pulse_duration_s == pytest.approx(0.008 * r2, rel=1e-12)
+    assert x2.replace(pulse_duration_s=0.0) == GaitSpec(
         stride_m=0.4, period_s=r2 * 0.6, impulse_weight=10 / r2, swing_height_m=0.08,
-        touchdown_speed_mps=r2 * 0.05)
+        touchdown_speed_mps=r2 * 0.05, pulse_duration_s=0.0)
 
 
 @pytest.fixture(scope="module")

@@ -43,7 +43,7 @@ def test_request_wire_defaults_are_the_gait_spec_defaults():
     for f in DEFAULT_SENTINELS:
         assert getattr(wire, f) == DEFAULT_SENTINELS[f], f
     explicit = request_from_spec(GaitSpec())
-    for f in ("use_impulse", "modes", "method", "torso"):     # the same for every robot
+    for f in ("use_impulse", "modes", "method", "torso", "impulse_model"):    # every robot's
         assert getattr(wire, f) == getattr(explicit, f) == getattr(GaitSpec(), f), f
     assert spec_from_request(explicit, defaults=ODD_DEFAULTS) == GaitSpec()
 

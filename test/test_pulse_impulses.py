@@ -85,8 +85,10 @@ def test_the_request_carries_the_impulse_model_both_ways():
 
     from biped_planner.ros.messages import request_from_spec, spec_from_request
 
-    assert (GaitRequest().impulse_model, GaitRequest().pulse_duration_s) == (
-        GaitSpec.impulse_model, GaitSpec.pulse_duration_s)
+    # the wire's defaults: ideal, and the planner's pulse duration (a time, carried to the
+    # robot: 8 ms for Table 1) behind the sentinel 0.0
+    assert spec_from_request(GaitRequest(), GaitSpec()).impulse_model == GaitSpec.impulse_model
+    assert spec_from_request(GaitRequest(), GaitSpec()).pulse_duration_s == 0.008
     spec = GaitSpec(impulse_model="pulse", pulse_duration_s=0.005)
     assert spec_from_request(request_from_spec(spec), GaitSpec()) == spec
 

@@ -29,7 +29,7 @@ def test_the_x2_robot_gets_the_defaults_in_its_own_units():
     r2 = math.sqrt(2.0)
     expected = {
         GaitSpec: {"stride_m": 2, "period_s": r2, "impulse_weight": 1 / r2,
-                   "swing_height_m": 2, "touchdown_speed_mps": r2},
+                   "swing_height_m": 2, "touchdown_speed_mps": r2, "pulse_duration_s": r2},
         ControllerConfig: {"kp": 1 / 2, "kd": 1 / r2, "pd_kp": 8 * 4 / 2, "pd_kd": 8 * 4 / r2,
                            "safe_damping": 8 * 4 / r2, "max_switch_impulse_nms": 8 * 4 / r2},
         AdjustConfig: {"stride_min_m": 2, "stride_max_m": 2, "period_min_s": r2,

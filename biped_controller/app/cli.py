@@ -88,11 +88,11 @@ def _spec_from_args(args, robot):
 
     given = {"stride_m": args.stride, "period_s": args.period,
              "impulse_weight": args.impulse_weight, "swing_height_m": args.swing_height,
-             "touchdown_speed_mps": args.touchdown_speed}
+             "touchdown_speed_mps": args.touchdown_speed, "pulse_duration_s": args.pulse_duration}
     return GaitSpec.for_robot(robot).replace(
         **{k: v for k, v in given.items() if v is not None}, use_impulse=not args.no_impulse,
         modes=args.modes, method=args.method, torso=args.torso,
-        impulse_model=args.impulse_model, pulse_duration_s=args.pulse_duration)
+        impulse_model=args.impulse_model)
 
 
 def _planner_from_args(args):
@@ -185,8 +185,9 @@ def _add_gait_arguments(p):
     p.add_argument("--impulse-model", default=d.impulse_model, choices=IMPULSE_MODELS,
                    help="the switch impulses: ideal (zero time, the paper's) or pulse (torque "
                         "pulses du/D at the step's start, within the effort limit)")
-    p.add_argument("--pulse-duration", type=float, default=d.pulse_duration_s, metavar="S",
-                   help=f"pulse: the impulses' duration D (s; default {d.pulse_duration_s})")
+    p.add_argument("--pulse-duration", type=float, metavar="S",
+                   help=f"pulse: the impulses' duration D (s; default: the robot's; Table 1: "
+                        f"{d.pulse_duration_s})")
     p.add_argument("--method", default=d.method, choices=METHODS, help="the transcription")
     p.add_argument("--nodes", type=int, default=PlannerOptions.nodes, metavar="K",
                    help="Chebyshev-Lobatto intervals")
@@ -294,7 +295,8 @@ def _cmd_demo(args) -> int:
                      bag_dir=None if args.no_bag else (args.bag or ""),
                      domain_id=args.domain_id, robot=args.robot, namespace=args.namespace,
                      pace=args.pace, engine=args.engine, impulse_model=args.impulse_model,
-                     pulse_duration_s=args.pulse_duration)
+                     pulse_duration_s=(gait.pulse_duration_s if args.pulse_duration is None
+                                       else args.pulse_duration))
     cfg.validated(robot)                             # bad input: exit 2 before anything starts
     if args.json:                                    # the results must not be lost at the end
         check_output_file("json", args.json)
@@ -457,8 +459,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--impulse-model", default=d.impulse_model, choices=IMPULSE_MODELS,
                    help="the planner's switch impulses: ideal (zero time) or pulse (torque "
                         "pulses within the effort limit)")
-    p.add_argument("--pulse-duration", type=float, default=d.pulse_duration_s, metavar="S",
-                   help=f"pulse: the impulses' duration (s; default {d.pulse_duration_s})")
+    p.add_argument("--pulse-duration", type=float, metavar="S",
+                   help=f"pulse: the impulses' duration (s; default: the robot's; Table 1: "
+                        f"{d.pulse_duration_s})")
     p.add_argument("--json", metavar="FILE")
     p.add_argument("--mass-scale", type=float, metavar="X",
                    help="scale every link's mass and inertia")

@@ -301,7 +301,7 @@ def _knee_limits(value) -> tuple[float, float]:
 
 #: What a robot file's ``default_gait`` may give (GaitSpec's fields, SI units in the names).
 DEFAULT_GAIT_KEYS = ("stride_m", "period_s", "impulse_weight", "swing_height_m",
-                     "touchdown_speed_mps")
+                     "touchdown_speed_mps", "pulse_duration_s")
 
 
 def _default_gait(tree) -> tuple:

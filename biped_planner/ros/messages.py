@@ -38,7 +38,7 @@ SPEC_FIELDS = ("stride_m", "period_s", "impulse_weight", "use_impulse", "modes",
 #: value must be > 0, -1.0 where 0 means something (no impulse cost, a tangential
 #: touch-down). Every sentinel is an invalid value, so no valid request is lost to it.
 DEFAULT_SENTINELS = {"stride_m": 0.0, "period_s": 0.0, "impulse_weight": -1.0,
-                     "swing_height_m": 0.0, "touchdown_speed_mps": -1.0}
+                     "swing_height_m": 0.0, "touchdown_speed_mps": -1.0, "pulse_duration_s": 0.0}
 
 
 def spec_from_request(msg: GaitRequest, defaults: GaitSpec) -> GaitSpec:

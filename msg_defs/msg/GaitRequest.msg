@@ -1,12 +1,14 @@
 # A request to the upper-level planner for one periodic walking step
 # (Tsujita, Tsuchiya & Kawano 1999). A partial `ros2 topic pub` of this message means the
 # defaults, not zeros:
-# - The robot-dependent fields (those a robot file's default_gait may give: stride_m,
-#   period_s, impulse_weight, swing_height_m, touchdown_speed_mps) default on the wire to a
+# - The robot-dependent fields (stride_m, period_s, impulse_weight, swing_height_m,
+#   touchdown_speed_mps, pulse_duration_s: those a robot file's default_gait may give, and the
+#   pulse's duration, carried to a robot like a time) default on the wire to a
 #   sentinel meaning "the planner's current default for its robot". That default is the
 #   planner node's start-up gait: its parameter of the same name, which defaults to
 #   GaitSpec.for_robot(its robot), the robot file's default gait where it gives one.
-#   The sentinel is 0.0 where a value must be > 0 (stride_m, period_s, swing_height_m) and
+#   The sentinel is 0.0 where a value must be > 0 (stride_m, period_s, swing_height_m,
+#   pulse_duration_s) and
 #   -1.0 where 0 means something (impulse_weight 0: no impulse cost; touchdown_speed_mps 0: a
 #   tangential touch-down). Only exactly the sentinel means "default": any other value is
 #   taken as given and checked (a stride of -0.5 is refused naming stride_m).
@@ -25,4 +27,4 @@ float64 touchdown_speed_mps -1.0  # downward swing-foot speed at heel strike (m/
 string method "fourier-sqp"       # fourier-sqp | fourier-ipopt | collocation
 string torso "exact"              # exact | linear (the paper's Eq. 27)
 string impulse_model "ideal"      # ideal: the switch impulses act in zero time (the paper); pulse: torque pulses du/pulse_duration_s at the step's start, within the effort limit at every instant
-float64 pulse_duration_s 0.008    # pulse: the impulses' duration (s)
+float64 pulse_duration_s 0.0      # pulse: the impulses' duration (s); 0.0 = the planner's default (8 ms for Table 1)
