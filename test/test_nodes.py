@@ -133,6 +133,35 @@ def test_markers_safe_mode_and_free_running_plant(ros):
     assert "no state" in states[-1].reason
 
 
+def test_a_controller_without_a_plan_does_not_answer_the_plant(ros, plan):
+    """A plant state before any plan gets no command (a lockstep plant waits and re-sends it:
+    answering zero torques made a plant walk on them and fall before its first step, once in
+    CI); the re-sent state is answered once the plan is there."""
+    from biped_msgs.msg import PlantState
+
+    from biped_controller.nodes.controller_node import ControllerNode
+    from biped_planner.model.joints import chain_to_physical
+    from biped_planner.ros.messages import plan_to_msg
+
+    controller = ControllerNode(context=ros.context)
+    ev = plan.evaluate([0.0])
+    state = PlantState()
+    state.header.stamp.nanosec = 1000
+    state.contact.stance_leg = "left"
+    names = list(controller.joints.names)
+    state.joint_state.name = names
+    state.joint_state.position = [float(x) for x in
+                                  controller.joints.to_wire(chain_to_physical(ev["q"][0], "left"))]
+    state.joint_state.velocity = [float(x) for x in
+                                  controller.joints.to_wire(chain_to_physical(ev["qd"][0], "left"))]
+    controller._on_plant_state(state)
+    assert not controller.answered(state.header.stamp)
+    controller._on_plan(plan_to_msg(plan))
+    controller._on_plant_state(state)                       # the plant's watchdog re-sends it
+    assert controller.answered(state.header.stamp)
+    controller.destroy_node()
+
+
 def _record_plan_lines(logger, lines):
     """Append (level, line) to ``lines`` for each line about a plan that ``logger`` logs at info
     or warning level (each still logged; rclpy wants one call site per level)."""

@@ -144,6 +144,7 @@ class ControllerNode(Node):
         #: torque accounting, per step (the state's step_index) ended: the peak |demand|
         #: before the clip (N m) and the control periods whose demand exceeded the effort limit
         self.account = DemandAccount(self.model.effort_limit)
+        self._said_waiting = False      # the one line about states before a plan
 
     # ------------------------------------------------------------------ parameters
     def _on_config(self, config: ControllerConfig, names) -> None:
@@ -202,7 +203,15 @@ class ControllerNode(Node):
     def control(self, stamp, js: JointState, c: ContactState):
         """One control step: the command answering the state of ``stamp`` (its joint state
         and contact): the law's torques and switch impulses while walking, damping in safe
-        mode, zeros before a plan; then the walker state."""
+        mode; then the walker state. Before a plan: no answer at all (a plant that has its
+        plan before this node does waits in lockstep and re-sends its state, instead of
+        walking on zero torques: seen once in CI, the plant fell before its first step)."""
+        if self.controller is None:
+            if not self._said_waiting:
+                self._said_waiting = True
+                self.get_logger().info("a plant state before any plan: not answered until "
+                                       "a plan arrives")
+            return
         q, qd = chain_state_from_joint_state(js, c.stance_leg, self.joints)
         t = stamp.sec + 1e-9 * stamp.nanosec
         cmd = self._msg.command
@@ -210,9 +219,9 @@ class ControllerNode(Node):
         cmd.step_index = c.step_index
         if c.fallen:
             self.mode, self.reason = WalkerState.MODE_STOPPED, f"robot fell: {c.fall_reason}"
-        if self.controller is None or self.mode != WalkerState.MODE_WALKING:
-            # zeros before a plan, damping in safe mode: not clipped here, the demand is u
-            u = np.zeros(4) if self.controller is None else self.controller.safe_output(qd)
+        if self.mode != WalkerState.MODE_WALKING:
+            # damping in safe mode: not clipped here, the demand is u
+            u = self.controller.safe_output(qd)
             cmd.effort = _f64(self.joints.command_to_wire(u, c.stance_leg))
             cmd.switch_impulse = [0.0] * 4
             self.pub_cmd.publish(cmd)
