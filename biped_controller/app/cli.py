@@ -161,6 +161,17 @@ def _add_robot_argument(p):
                         f"URDF (default: {DEFAULT_ROBOT}, the paper's Table 1)")
 
 
+def _add_impulse_arguments(p):
+    """--impulse-model and --pulse-duration (GaitSpec's; the duration's default: the robot's)."""
+    d = GaitSpec()
+    p.add_argument("--impulse-model", default=d.impulse_model, choices=IMPULSE_MODELS,
+                   help="the switch impulses: ideal (zero time, the paper's) or pulse (torque "
+                        "pulses du/D at the step's start, within the effort limit)")
+    p.add_argument("--pulse-duration", type=float, metavar="S",
+                   help=f"pulse: the impulses' duration D (s; default: the robot's; Table 1: "
+                        f"{d.pulse_duration_s})")
+
+
 def _add_gait_arguments(p):
     """The request's fields (defaults: the robot's default gait, GaitSpec.for_robot: its
     file's, else Table 1's carried to its units) and the planner's options."""
@@ -182,12 +193,7 @@ def _add_gait_arguments(p):
                         f"robot's; Table 1: {d.touchdown_speed_mps})")
     p.add_argument("--torso", default=d.torso, choices=TORSO_MODES,
                    help="exact or linear (the paper's Eq. 27)")
-    p.add_argument("--impulse-model", default=d.impulse_model, choices=IMPULSE_MODELS,
-                   help="the switch impulses: ideal (zero time, the paper's) or pulse (torque "
-                        "pulses du/D at the step's start, within the effort limit)")
-    p.add_argument("--pulse-duration", type=float, metavar="S",
-                   help=f"pulse: the impulses' duration D (s; default: the robot's; Table 1: "
-                        f"{d.pulse_duration_s})")
+    _add_impulse_arguments(p)
     p.add_argument("--method", default=d.method, choices=METHODS, help="the transcription")
     p.add_argument("--nodes", type=int, default=PlannerOptions.nodes, metavar="K",
                    help="Chebyshev-Lobatto intervals")
@@ -456,12 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"default: the robot's default gait; Table 1: {d.stride_m}")
     p.add_argument("--period", type=float, metavar="S",
                    help=f"default: the robot's default gait; Table 1: {d.period_s}")
-    p.add_argument("--impulse-model", default=d.impulse_model, choices=IMPULSE_MODELS,
-                   help="the planner's switch impulses: ideal (zero time) or pulse (torque "
-                        "pulses within the effort limit)")
-    p.add_argument("--pulse-duration", type=float, metavar="S",
-                   help=f"pulse: the impulses' duration (s; default: the robot's; Table 1: "
-                        f"{d.pulse_duration_s})")
+    _add_impulse_arguments(p)
     p.add_argument("--json", metavar="FILE")
     p.add_argument("--mass-scale", type=float, metavar="X",
                    help="scale every link's mass and inertia")
