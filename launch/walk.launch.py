@@ -5,6 +5,7 @@
                                                 [mass_scale:=1.0] [push_ns:=0.0] [push_time_s:=-1.0]
                                                 [record:=false] [bag:=DIR] [namespace:=/robot1]
                                                 [pace:=realtime|fast] [engine:=exact|mujoco]
+                                                [impulse_model:=ideal|pulse]
     ros2 launch biped_locomotion walk.launch.py --show-args     # each argument described
 
 The arguments' defaults and descriptions come from the settings the nodes declare their
@@ -14,7 +15,9 @@ default): the robot's own default gait. The plant runs in lockstep with the cont
 its /clock (their default). The planner plans at start-up, and the plant starts from that plan.
 pace (default realtime): the plant holds its sim time back to wall time; ``pace:=fast`` walks as
 fast as the processes go (the same walk). engine (default exact): the plant's engine, the
-project's exact hybrid model or MuJoCo (``engine:=mujoco``).
+project's exact hybrid model or MuJoCo (``engine:=mujoco``). impulse_model (default ideal): the
+planner's switch impulses, in zero time or as torque pulses within the effort limit
+(``impulse_model:=pulse``; the pulse's duration: the robot's default).
 state_publisher_node publishes the robot's TF (/tf, /tf_static) from the plant's joint states,
 contact and /robot_description, for RViz's RobotModel and Foxglove's 3D panel. With record
 (the default: ``record:=false`` turns it off) recorder_node writes every topic of the robot to
@@ -78,6 +81,7 @@ ARGUMENTS = (
         "/robot1; empty: none")),
     _from_setting("pace", PlantNodeSettings),
     _from_setting("engine", PlantConfig),
+    _from_setting("impulse_model", GaitSpec),
 )
 
 
@@ -92,8 +96,8 @@ def _nodes(context):
     gait = {k: float(value[k]) for k in ("stride_m", "period_s") if value[k].strip()}
     factors = [float(value["mass_scale"])] * 5
     nodes = [
-        Node(executable="planner_node", name="planner", parameters=[{**robot, **gait}],
-             **common),
+        Node(executable="planner_node", name="planner",
+             parameters=[{**robot, **gait, "impulse_model": value["impulse_model"]}], **common),
         Node(executable="controller_node", name="controller",
              parameters=[{**robot, "mode": value["mode"]}], **common),
         Node(executable="plant_node", name="plant", parameters=[{

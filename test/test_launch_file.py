@@ -81,6 +81,10 @@ def test_every_launch_argument_is_described_with_the_settings_default(monkeypatc
     assert "one of fast, realtime" in by_name["pace"]["description"]
     assert by_name["engine"]["default_value"] == PlantConfig.engine == "exact"
     assert "one of exact, mujoco" in by_name["engine"]["description"]
+    from biped_planner.gait import GaitSpec
+
+    assert by_name["impulse_model"]["default_value"] == GaitSpec.impulse_model == "ideal"
+    assert "one of ideal, pulse" in by_name["impulse_model"]["description"]
 
 
 def _check_parameters(nodes, ros, tmp_path, monkeypatch):
@@ -142,9 +146,11 @@ def test_launch_engine_reaches_the_plant(monkeypatch, tmp_path, ros):
     from biped_controller.nodes.plant_node import PlantNode
     from biped_controller.sim.mujoco_engine import MujocoPlant
 
-    _, nodes = _launch(monkeypatch, engine="mujoco", record="false")
+    _, nodes = _launch(monkeypatch, engine="mujoco", impulse_model="pulse", record="false")
     plant = next(n for n in nodes if n.kwargs["executable"] == "plant_node")
     assert plant.kwargs["parameters"][0]["engine"] == "mujoco"
+    planner = next(n for n in nodes if n.kwargs["executable"] == "planner_node")
+    assert planner.kwargs["parameters"][0]["impulse_model"] == "pulse"
     _check_parameters(nodes, ros, tmp_path, monkeypatch)
     node = PlantNode(context=ros.context, parameter_overrides=[
         Parameter(k, value=v) for k, v in plant.kwargs["parameters"][0].items()])
