@@ -38,14 +38,13 @@ from biped_planner.compiled import BufferedFunction
 from biped_planner.model.dynamics import (
     ACTUATED_RELABEL,
     N_ROBOT,
-    BipedModel,
     generic_functions,
 )
 from biped_planner.model.joints import other_leg
-from biped_planner.model.params import RobotParams, load_robot
+from biped_planner.model.params import RobotParams
 
 from .config import PlantConfig
-from .falls import fall_reason, fall_thresholds
+from .falls import fall_reason
 from .protocol import PlantBase, PlantEvent, SensorState
 
 __all__ = ["ExactPlant"]
@@ -168,17 +167,11 @@ class ExactPlant(PlantBase):
     stance leg."""
 
     def __init__(self, config: PlantConfig | None = None, params: RobotParams | None = None):
-        self.config = config if config is not None else PlantConfig()
+        self._init_robot(config, params)
         cfg = self.config
-        base = params if params is not None else load_robot(cfg.robot)
-        self.params = base.with_factors(cfg.mass_factors, cfg.inertia_factors)
-        self.model = BipedModel(self.params)          # the TRUE model
-        self.effort_limit_nm = float(self.model.effort_limit)
         n = int(cfg.block_substeps)
         self._n = n
         self._block_sx, self._probe_sx, self._sensors_sx = _plant_functions(n)
-        #: The fall thresholds in SI for this robot: hip, head, knee heights (m), joint rate.
-        self.fall_thresholds = fall_thresholds(cfg, base)
         self._par = np.array([cfg.mu, *self.fall_thresholds.values()])
         self._use(self._block_sx, self._probe_sx, self._sensors_sx)
         self._compiled = None if cfg.compile else False

@@ -35,7 +35,6 @@ import mujoco
 import numpy as np
 
 from biped_planner import checks
-from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.joints import (
     LEGS,
     actuated_to_chain,
@@ -43,11 +42,11 @@ from biped_planner.model.joints import (
     other_leg,
     physical_matrix,
 )
-from biped_planner.model.params import RobotParams, load_robot
+from biped_planner.model.params import RobotParams
 
 from . import mjcf
 from .config import PlantConfig, mujoco_timesteps
-from .falls import fall_reason, fall_thresholds
+from .falls import fall_reason
 from .protocol import PlantBase, PlantEvent, SensorState
 
 __all__ = ["MujocoPlant", "chain_map"]
@@ -79,13 +78,8 @@ class MujocoPlant(PlantBase):
     fast_path_clearance_m: float = 1e-3
 
     def __init__(self, config: PlantConfig | None = None, params: RobotParams | None = None):
-        self.config = config if config is not None else PlantConfig()
+        self._init_robot(config, params)     # self.model: plans and checks, never stepping
         cfg = self.config
-        base = params if params is not None else load_robot(cfg.robot)
-        self.params = base.with_factors(cfg.mass_factors, cfg.inertia_factors)
-        self.model = BipedModel(self.params)     # the true robot: plans and checks, not stepping
-        self.effort_limit_nm = float(self.params.effort_limit_nm)
-        self.fall_thresholds = fall_thresholds(cfg, base)
         self.mjcf = mjcf.mjcf_xml(self.params, cfg)
         self.mj = mujoco.MjModel.from_xml_string(self.mjcf)
         self.data = mujoco.MjData(self.mj)
@@ -179,6 +173,7 @@ class MujocoPlant(PlantBase):
         self._tau = actuated_to_physical(u_cmd, self.stance_leg)
         du_phys = actuated_to_physical(du, self.stance_leg)
         d.ctrl[:] = self._tau
+        tau_at_limit = self._at_limit(self._tau)         # held over the call: tested once
         n = mujoco_timesteps(cfg, duration_s)
         out: list[PlantEvent] = []
         k = n if n and self._fast_block(n) else 0
@@ -187,11 +182,10 @@ class MujocoPlant(PlantBase):
             t = self.t
             if not self._push_done and cfg.push_time_s <= t + 0.5 * h:
                 out.append(self._start_push())
-            ev = self._check(du, du_phys)
-            if ev is not None:
-                out.append(ev)
-                if ev.kind == "fall":
-                    break
+            fall = self._check(du, du_phys)
+            if fall is not None:
+                out.append(fall)
+                break
             if self._pulse_steps > 0:
                 self._pulse_steps -= 1
                 pulse = self._pulse
@@ -201,7 +195,8 @@ class MujocoPlant(PlantBase):
                 self._count_saturated(self._tau + pulse)
             else:
                 d.qfrc_applied[3:7] = 0.0
-                self._count_saturated(self._tau)
+                if tau_at_limit:
+                    self._add_saturated(1)
             mujoco.mj_step2(m, d)
             d.xfrc_applied[self._torso_body, 0] = 0.0       # a push lasts one timestep
             k += 1
@@ -251,7 +246,7 @@ class MujocoPlant(PlantBase):
             return False
         self._steps += n
         self.t = self._t0 + self._steps * self.timestep_s
-        self._count_saturated(self._tau, n)
+        self._count_saturated(self._tau, n)           # (held over the block)
         return True
 
     def _contact_fall(self) -> str:
@@ -397,14 +392,11 @@ class MujocoPlant(PlantBase):
         d, m = self.data, self.mj
         x = d.site_xpos
         s = self._site
-        off = np.array([self.stance_foot_x, 0.0])
         stance, swing = self.stance_leg, other_leg(self.stance_leg)
-        names = ("_foot", "_knee", None, "head", "_knee", "_foot")
-        pts = np.zeros((2, 6))
-        for i, (leg, name) in enumerate(zip((stance, stance, None, None, swing, swing), names,
-                                            strict=True)):
-            site = "hip" if i == 2 else name if leg is None else leg + name
-            pts[:, i] = x[s[site], [0, 2]] - off
+        # POINT_NAMES' sites: stance foot, stance knee, hip, head, swing knee, swing foot
+        sites = [s[n] for n in (f"{stance}_foot", f"{stance}_knee", "hip", "head",
+                                f"{swing}_knee", f"{swing}_foot")]
+        pts = x[sites][:, [0, 2]].T - np.array([[self.stance_foot_x], [0.0]])
         mujoco.mj_rnePostConstraint(m, d)            # cacc (mj_forward leaves it stale)
         mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_SITE, s["torso_com"],
                                      self._acc6, 0)

@@ -20,9 +20,10 @@ import numpy as np
 
 from biped_planner.model.dynamics import BipedModel
 from biped_planner.model.joints import other_leg
-from biped_planner.model.params import RobotParams
+from biped_planner.model.params import RobotParams, load_robot
 
 from .config import PlantConfig
+from .falls import fall_thresholds
 
 __all__ = ["PlantEngine", "PlantBase", "PlantEvent", "SensorState", "FALL_REASONS",
            "EVENTS_KEPT"]
@@ -145,6 +146,19 @@ class PlantBase:
     config: PlantConfig
     effort_limit_nm: float
 
+    def _init_robot(self, config: PlantConfig | None, params: RobotParams | None):
+        """The plant's config and its true robot: ``params`` (default: ``config.robot``) with
+        the mismatch factors, its model, effort limit and fall thresholds (in the nominal
+        robot's units)."""
+        self.config = config if config is not None else PlantConfig()
+        cfg = self.config
+        base = params if params is not None else load_robot(cfg.robot)
+        self.params = base.with_factors(cfg.mass_factors, cfg.inertia_factors)
+        self.model = BipedModel(self.params)          # the TRUE model
+        self.effort_limit_nm = float(self.params.effort_limit_nm)
+        #: The fall thresholds in SI for this robot: hip, head, knee heights (m), joint rate.
+        self.fall_thresholds = fall_thresholds(cfg, base)
+
     def _reset_walk(self, stance_leg: str, t_s: float):
         """The bookkeeping of a walk starting now on ``stance_leg`` at world x = 0."""
         other_leg(stance_leg)                           # validates
@@ -162,11 +176,19 @@ class PlantBase:
         self.saturated_substeps = 0
         self.step_saturated_substeps = 0
 
+    def _at_limit(self, u) -> bool:
+        """True if any of the torques u (4, N m) meets the effort limit."""
+        return bool(np.any(np.abs(u) >= self.effort_limit_nm * (1.0 - 1e-9)))
+
     def _count_saturated(self, u, n: int = 1):
         """Count n substeps with torques u (4, N m) if any meets the effort limit."""
-        if np.any(np.abs(u) >= self.effort_limit_nm * (1.0 - 1e-9)):
-            self.saturated_substeps += n
-            self.step_saturated_substeps += n
+        if self._at_limit(u):
+            self._add_saturated(n)
+
+    def _add_saturated(self, n: int):
+        """n more substeps at the effort limit, in all and in the current step."""
+        self.saturated_substeps += n
+        self.step_saturated_substeps += n
 
     def _end_step_count(self) -> int:
         """The current step's saturated substeps, the count restarted (at a heel strike)."""
