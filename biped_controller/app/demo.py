@@ -420,7 +420,8 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
                     if last_step > 0:
                         # the step just ended's peak demand: complete (lockstep: the command
                         # that walked it to the strike has been computed)
-                        peak = controller.step_peak_demand_nm(last_step - 1)
+                        # (in lockstep the step's account is complete once the plant left it)
+                        peak = controller.account.peak_of(last_step - 1)
                         progress(f"step {last_step:3d}  t = {p.t:6.3f} s  stance "
                                  f"{p.stance_leg:<5}  x = {p.stance_foot_x:6.3f} m  plan S = "
                                  f"{controller.controller.plan.spec.stride_m} m"

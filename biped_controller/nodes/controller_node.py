@@ -226,7 +226,7 @@ class ControllerNode(Node):
             cmd.switch_impulse = [0.0] * 4
             self.pub_cmd.publish(cmd)
             self._last_cmd = cmd
-            self._account(c.step_index, u)
+            self.account.add(u, c.step_index)
             self._publish_state(stamp, c, q, qd, None, u, u)
             return
         if self._step_index != c.step_index:
@@ -237,19 +237,8 @@ class ControllerNode(Node):
         self.pub_cmd.publish(cmd)
         self._last_cmd = cmd
         self.tracking.add(out.error)
-        self._account(c.step_index, out.demand)
+        self.account.add(out.demand, c.step_index)
         self._publish_state(stamp, c, q, qd, out, out.u, out.demand)
-
-    def _account(self, step_index: int, demand) -> None:
-        """Torque accounting of one control period (:class:`DemandAccount`, as ``run_loop``
-        counts): a new step index closes the step being accounted."""
-        self.account.add(demand, step_index)
-
-    def step_peak_demand_nm(self, step_index: int) -> float | None:
-        """The peak |demand| of step ``step_index`` (N m): of the steps ended, or of the one
-        being accounted (in lockstep complete once the plant has left it: its last command
-        has been computed); None if not accounted."""
-        return self.account.peak_of(step_index)
 
     def _on_touchdown(self, t, q, qd, c: ContactState):
         first = self._step_index is None
