@@ -139,26 +139,32 @@ def node_executables():
     raise AssertionError("setup.py defines no NODE_EXECUTABLES list")
 
 
-def _stamps(msg):
-    """The header stamps of a deserialised message (a MarkerArray: each marker's), in s."""
+def _stamps_ns(msg):
+    """The header stamps of a deserialised message (a MarkerArray: each marker's), in ns."""
     if hasattr(msg, "header"):
-        return [msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec]
-    return [s for m in getattr(msg, "markers", ()) for s in _stamps(m)]
+        return [msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec]
+    return [s for m in getattr(msg, "markers", ()) for s in _stamps_ns(m)]
+
+
+#: How far (s of sim time) a stamp may lie from the clock the recorder had when it took the
+#: message. DDS orders samples within a topic, not across topics: a reliable sample lost on
+#: loopback holds its topic's later samples until the writer repairs it, while /clock goes on.
+#: Measured: 0 here (two robots and two busy loops on 2 cores, 2026-12-24); one CI run (stop 19)
+#: took a burst of /robot2/biped/contact at least 9.6 ms behind /robot2/clock (only the tail of
+#: that list was printed). 0.1 s is a sixth of a step: a node on wall time, on a stale time or
+#: stamping 0 is still far outside it.
+DELIVERY_SKEW_S = 0.1
 
 
 def sim_time_stamp_problems(bag, clock_topic: str = "/clock"):
     """Read ``bag``; returns (wrong, checked): the (topic, stamp, clock) of each header stamp
-    that is not within one control period of the last ``clock_topic`` message before it, goes
-    back on its topic, or is 0 once the clock is past 0; and the number of stamps checked per
-    topic (stamps before the first clock message are not: no sim time yet).
-
-    "Before" is in file order, the order the recorder took the messages: its EventsExecutor
-    takes them as they arrive, across topics (a SingleThreadedExecutor took a busy topic's
-    backlog late: the 1 kHz /clock 11 ms behind a marker)."""
+    that is not a time ``clock_topic`` took (exactly, to the ns: every node stamps with the
+    sim time it was given), goes back on its topic (against its last good stamp), or lies
+    more than ``DELIVERY_SKEW_S`` from the last clock message before it in file order (the
+    order the recorder took them); and the number of stamps checked per topic (stamps before
+    the first clock message are not: no sim time yet)."""
     from mcap.reader import make_reader
     from rosbags.highlevel import AnyReader
-
-    from biped_controller.control.config import CONTROL_PERIOD_S
 
     with AnyReader([Path(bag)]) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
@@ -166,21 +172,25 @@ def sim_time_stamp_problems(bag, clock_topic: str = "/clock"):
         for path in sorted(Path(bag).glob("*.mcap")):
             with open(path, "rb") as f:
                 for _, channel, m in make_reader(f).iter_messages(log_time_order=False):
-                    records.append((m.log_time, len(records), channel.topic, m.data))
+                    topic = channel.topic
+                    records.append((topic, reader.deserialize(m.data, types[topic])))
+        times = {msg.clock.sec * 10**9 + msg.clock.nanosec
+                 for topic, msg in records if topic == clock_topic}
         clock, last, checked, wrong = None, {}, {}, []
-        for _, _, topic, raw in records:
-            msg = reader.deserialize(raw, types[topic])
+        for topic, msg in records:
             if topic == clock_topic:
                 clock = msg.clock.sec + 1e-9 * msg.clock.nanosec
                 continue
-            for stamp in _stamps(msg):
+            for stamp_ns in _stamps_ns(msg):
                 if clock is None:
                     continue
+                stamp = 1e-9 * stamp_ns
                 checked[topic] = checked.get(topic, 0) + 1
-                if (stamp == 0 and clock > 0) or abs(stamp - clock) > CONTROL_PERIOD_S + 1e-9 \
-                        or stamp < last.get(topic, 0.0):
+                if stamp_ns not in times or abs(stamp - clock) > DELIVERY_SKEW_S \
+                        or stamp_ns < last.get(topic, 0):
                     wrong.append((topic, stamp, clock))
-                last[topic] = stamp
+                else:                          # "goes back" against the last good stamp
+                    last[topic] = stamp_ns
     return wrong, checked
 
 

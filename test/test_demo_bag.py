@@ -209,11 +209,42 @@ def test_biped_demo_engine_mujoco_walks_and_its_bag_is_analysed(tmp_path, domain
 
 
 
+def test_the_stamp_check_flags_wall_time_zero_off_grid_and_backward_stamps(tmp_path):
+    """The checker below, on a bag written by hand: a stamp late by 10 ms on its topic (a
+    reliable sample repaired while /clock went on: CI saw such a burst) passes; wall time, 0
+    once the clock has moved, a time the clock never took and a stamp going back are flagged."""
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import PointStamped
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Header
+
+    from biped_controller.bags.writer import BagWriter
+
+    def t(ns):
+        return Time(sec=ns // 10**9, nanosec=ns % 10**9)
+    ms = 10**6
+    with BagWriter(tmp_path / "bag") as w:
+        clock = w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+        state = w.add_topic("/state", "geometry_msgs/msg/PointStamped")
+        log = 0
+        for k in range(1, 201):                         # the clock at 1 kHz up to 0.2 s
+            log += 1
+            w.write(clock, log, serialize_message(Clock(clock=t(k * ms))))
+        for stamp in (189 * ms, 190 * ms, 1_766_000_000 * 10**9, 0, 191 * ms + 500, 191 * ms,
+                      150 * ms):
+            log += 1
+            w.write(state, log, serialize_message(PointStamped(header=Header(stamp=t(stamp)))))
+    wrong, checked = sim_time_stamp_problems(tmp_path / "bag")
+    assert checked == {"/state": 7}
+    assert [round(s * 1e3, 4) for _, s, _ in wrong] == [1_766_000_000_000, 0, 191.0005, 150.0]
+
+
 def test_every_stamp_of_the_demo_bag_is_sim_time(demo_run):
-    """One time base (issue 11): every header stamp the nodes write equals the last /clock
-    before it in the bag (within one control period), never goes back on its topic and is never
-    0 once /clock has moved on from 0 (an unset stamp); the planner's plans and markers
-    included (they were wall time)."""
+    """One time base (issue 11): every header stamp the nodes write is a time /clock took,
+    within DELIVERY_SKEW_S of the last /clock before it in the bag, never goes back on its
+    topic and is never 0 once /clock has moved on from 0 (an unset stamp); the planner's plans
+    and markers included (they were wall time)."""
     wrong, checked = sim_time_stamp_problems(demo_run["bag"])
     assert wrong == [], wrong[:5]
     # the state, the commands, the controller's view and the planner's markers were checked
