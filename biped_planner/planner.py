@@ -29,11 +29,14 @@ class Planner:
     transcriptions (one per problem structure and options, robot-independent) are shared by
     every Planner of the process: a Planner for another robot builds nothing new.
 
-    What a solve depends on: the request, and a warm start only from a *successful* plan of
-    the same step geometry (its multipliers and objective scale only for the very same
-    request). A failed or extreme request leaves nothing behind: the solvers are made anew
-    for every solve (:meth:`FourierTranscription.new_solvers`), so after any sequence of
-    requests a request gives the same plan as on a fresh Planner with the same last plan.
+    What a solve depends on: the request only. The last plan seeds a re-request of the very
+    same gait (its point, multipliers and objective scale: the optimum it came from); any
+    other request starts from the default guess, so after any sequence of requests it gets
+    the plan a fresh Planner gives (a warm start from another W landed on another local
+    optimum: after W = 135 the default request found J 12.89, not 11.42, and kept it). An
+    explicit ``warm_start`` is the caller's choice (``biped figures`` searches W that way),
+    used for the same step geometry only. A failed or extreme request leaves nothing behind:
+    the solvers are made anew for every solve (:meth:`FourierTranscription.new_solvers`).
 
     Threads: :meth:`build` may run in one thread (a new structure: graph and C compile, up to
     minutes) while :meth:`plan` runs in another for structures already built; each structure
@@ -132,11 +135,12 @@ class Planner:
 
     def plan(self, spec: GaitSpec, warm_start: Plan | None = None, use_last: bool = True) -> Plan:
         """Plan one periodic step for ``spec``: validated first (GaitSpecError names a bad
-        field), then solved from ``warm_start`` (or the last converged plan, with ``use_last``)
-        when its step geometry is the same, else from the default guess, with the multi-starts
-        after a failure. Returns a Plan; ``success`` is our own check (feasible and stationary),
-        not the solver's word. A start at which the step cannot even be evaluated (e.g. a
-        period so short that the torso's Newton steps overflow) is a failed attempt."""
+        field), then solved from ``warm_start`` when its step geometry is the same (or, with
+        ``use_last``, from the last converged plan when it was for this very request), else
+        from the default guess, with the multi-starts after a failure. Returns a Plan;
+        ``success`` is our own check (feasible and stationary), not the solver's word. A
+        start at which the step cannot even be evaluated (e.g. a period so short that the
+        torso's Newton steps overflow) is a failed attempt."""
         spec = spec.validated(self.model.params)
         if spec.method == "collocation":
             from .collocation import plan_collocation  # the cross-check; imports lazily
@@ -145,7 +149,7 @@ class Planner:
         swing = self._swing(spec)
         build_time = self.build(spec)
         tr, _ = self.transcription(spec)
-        if warm_start is None and use_last:
+        if warm_start is None and use_last and _same_request(self.last_plan, spec):
             warm_start = self.last_plan
         starts = self._starts(tr, spec, warm_start)
         p = tr.parameters(spec, swing, 1.0, self.model)
@@ -191,12 +195,11 @@ class Planner:
 
         # Measured: a warm start from another stride or period often makes the first QP
         # infeasible (the legs were at full reach), and Gauss-Newton SQP converges linearly in
-        # any case, so warm starts are used only for the same step geometry (e.g. another W).
-        # And for the same impulse model: the ideal request warm-started from the pulse gait
-        # converged to another local optimum (J 12.89 against 11.42 from the default guess).
+        # any case, so a warm start is used only for the same step geometry (e.g. another W,
+        # given explicitly). And for the same impulse model: the ideal request warm-started
+        # from the pulse gait converged to another local optimum (J 12.89 against 11.42).
         if warm is not None and warm.success and geometry(warm.spec) == geometry(spec):
-            same = warm.spec.replace(request_id="") == spec.replace(request_id="")
-            lam = warm.multipliers if same else None
+            lam = warm.multipliers if _same_request(warm, spec) else None
             starts.append((tr.pack(warm.alpha, warm.beta), lam))
         leg_m, opt = self.model.params.leg_length_m, self.options
         starts.append((tr.initial_guess(spec, opt.start_hip_height * leg_m), None))
@@ -249,6 +252,12 @@ class Planner:
         plan.com_height_range_m = float(com_z.max() - com_z.min())
         plan.multipliers = Multipliers(out.lam_x, out.lam_g, float(p[P_FSCALE]))
         return plan
+
+
+def _same_request(plan: Plan | None, spec: GaitSpec) -> bool:
+    """True when ``plan`` is a converged plan of ``spec`` itself (request ids aside)."""
+    return (plan is not None and plan.success
+            and plan.spec.replace(request_id="") == spec.replace(request_id=""))
 
 
 def _evaluate(tr: FourierTranscription, x, p) -> dict | None:

@@ -43,5 +43,5 @@ def test_the_four_way_table_command_runs(tmp_path, capsys):
     ratio = next(line for line in lines if line.startswith("pulse J vs no-impulse J"))
     assert all(name in ratio for name, _ in bench.GAITS if name.startswith("pulse"))
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # plan_gait's warm start is left alone: after a pulse plan it finds J 12.89, not 11.42
+    # plan_gait's planner is left alone (the bench plans on its own Planner)
     assert plan_gait().cost == pytest.approx(before, rel=1e-6)

@@ -99,7 +99,9 @@ def test_exact_torso_leaves_no_ankle_torque(plan):
 
 
 def test_linear_torso_leaves_a_few_newton_metres(planner, plan):
-    lin = planner.plan(GaitSpec(torso="linear"))
+    """Near the exact optimum (warm-started from it, as docs/paper-reproduction.md measures;
+    from the default guess the linear mode lands on another optimum, J 12.118)."""
+    lin = planner.plan(GaitSpec(torso="linear"), warm_start=plan)
     assert lin.success, lin.message
     residual = lin.ankle_torque_resampled(1000.0)
     print(f"linear torso: max |ankle torque| {residual:.3f} N m, J = {lin.cost:.4f} vs exact "
@@ -219,6 +221,23 @@ def test_failed_and_extreme_requests_leave_no_state_behind():
     assert after.success, after.message
     assert (after.cost, after.iterations) == (fresh.cost, fresh.iterations)
     np.testing.assert_array_equal(np.r_[after.alpha, after.beta], np.r_[fresh.alpha, fresh.beta])
+
+
+def test_a_request_gets_the_plan_of_a_fresh_planner_whatever_came_before():
+    """A W sweep, then the default request: the golden optimum, as on a fresh Planner (the
+    last plan used to warm-start any request of the same step: after W = 135 the default
+    request found J 12.89 and every later one kept it; W = 20 after W = 135 found 13.29
+    against 12.44). A re-request of the same gait still starts from its own optimum."""
+    planner = Planner()
+    for w in (135.0, 20.0):
+        swept = planner.plan(GaitSpec(impulse_weight=w))
+        assert swept.success, swept.message
+        assert swept.cost == pytest.approx(Planner().plan(GaitSpec(impulse_weight=w)).cost,
+                                           rel=1e-9)
+    again = planner.plan(GaitSpec())
+    assert again.cost == pytest.approx(11.4238, abs=1e-4)
+    assert planner.plan(GaitSpec(request_id="re-request")).cost == pytest.approx(again.cost,
+                                                                                 rel=1e-9)
 
 
 def test_a_start_that_cannot_be_evaluated_is_a_failed_plan_not_an_exception(monkeypatch):
