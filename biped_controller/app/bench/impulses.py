@@ -126,11 +126,11 @@ def _equivalent_weight(plan) -> float | None:
 
 def plan_cold(spec):
     """``spec`` planned from the default guess, by a Planner of this module's own (the built
-    solvers are shared by every Planner of the process). Measured: warm-started from a pulse
-    plan (or the ideal one at W = 135), the default request converges to another local optimum
-    (J 12.89 against 11.42), so :func:`~biped_planner.planner.plan_gait`, which warm-starts
-    from its last plan, would give figures that depend on what was planned before, here and in
-    whatever runs after this bench in the process."""
+    solvers are shared by every Planner of the process), so that
+    :func:`~biped_planner.planner.plan_gait`'s last plan is left as it was. Measured:
+    warm-started from a pulse plan (or the ideal one at W = 135), the default request
+    converges to another local optimum (J 12.89 against 11.42): the figures come from the
+    default guess, whatever was planned before."""
     from biped_planner.planner import Planner
 
     global _PLANNER
