@@ -196,24 +196,37 @@ class FourierTranscription:
         self.selection = sel
         alpha = ca.mtimes(ca.DM(sel), x[: len(self.free_indices)])
         beta = ca.mtimes(ca.DM(sel), x[len(self.free_indices):])
-        B0, B1, B2 = (ca.DM(unit_basis.matrix(tau_nodes, d)) for d in (0, 1, 2))
-        s = ca.DM(tau_nodes)
-        hip_x = S * s + ca.mtimes(B0, alpha)
-        hip_xd = S / tf + ca.mtimes(B1, alpha) / tf
-        hip_xdd = ca.mtimes(B2, alpha) / tf ** 2
-        hip_z = ca.mtimes(B0, beta)
-        hip_zd = ca.mtimes(B1, beta) / tf
-        hip_zdd = ca.mtimes(B2, beta) / tf ** 2
-        # swing foot (SwingPath's formulas, with symbolic stride, period and shape)
-        (fx, fz), (fxd, fzd), (fxdd, fzdd) = swing_foot_state(s, S, tf, p[P_BUMP], p[P_TDK])
+        robot = p[P_ROBOT]
 
         def row(u, v):
-            return ca.horzcat(u, v).T               # (2 x K+1)
+            return ca.horzcat(u, v).T               # (2 x n)
 
-        robot = p[P_ROBOT]
-        ik = leg_ik_function().map(K + 1)
-        phi, phid, phidd, reach = ik(row(hip_x, hip_z), row(hip_xd, hip_zd), row(hip_xdd, hip_zdd),
-                                     row(fx, fz), row(fxd, fzd), row(fxdd, fzdd), robot[R_LENGTH])
+        def legs_at(s, B):
+            """The waist (Eqs. 1-6: x = S s + B alpha, z = B beta, with B = the basis and its
+            first two s-derivatives at the normalised times s, a column of n), the swing foot
+            (SwingPath's formulas, with symbolic stride, period and shape) and the legs'
+            inverse kinematics there. Returns (hip x, hip z), (foot x, foot z) (columns) and
+            the IK's (phi, phid, phidd, reach) (rows: one column per time)."""
+            hip_x = S * s + ca.mtimes(B[0], alpha)
+            hip_xd = S / tf + ca.mtimes(B[1], alpha) / tf
+            hip_xdd = ca.mtimes(B[2], alpha) / tf ** 2
+            hip_z = ca.mtimes(B[0], beta)
+            hip_zd = ca.mtimes(B[1], beta) / tf
+            hip_zdd = ca.mtimes(B[2], beta) / tf ** 2
+            (fx, fz), (fxd, fzd), (fxdd, fzdd) = swing_foot_state(s, S, tf, p[P_BUMP],
+                                                                  p[P_TDK])
+            ik = leg_ik_function().map(s.shape[0])
+            legs = ik(row(hip_x, hip_z), row(hip_xd, hip_zd), row(hip_xdd, hip_zdd),
+                      row(fx, fz), row(fxd, fzd), row(fxdd, fzdd), robot[R_LENGTH])
+            return (hip_x, hip_z), (fx, fz), legs
+
+        def torso_rows(T, c):
+            """theta, theta', theta'' (3 x n) of the torso series c, with T its time-derivative
+            matrices at the n times."""
+            return ca.vertcat(ca.mtimes(T[0], c).T, ca.mtimes(T[1], c).T, ca.mtimes(T[2], c).T)
+
+        (hip_x, hip_z), (fx, fz), (phi, phid, phidd, reach) = legs_at(
+            ca.DM(tau_nodes), [ca.DM(unit_basis.matrix(tau_nodes, d)) for d in (0, 1, 2)])
         dyn = node_dynamics_function().map(K + 1)
         D = [ca.DM(cheb.matrix(tau_nodes, P, d)) for d in (0, 1, 2)]   # unit-time matrices
         bc_row = ca.DM(cheb.matrix([0.0], P, 0) - cheb.matrix([1.0], P, 0))
@@ -230,7 +243,7 @@ class FourierTranscription:
         legs_end = [ca.vertcat(phi[:, i], phid[:, i]) for i in (K, 0)]
 
         def residual_and_jacobian(cc):
-            th = ca.vertcat(ca.mtimes(Dt[0], cc).T, ca.mtimes(Dt[1], cc).T, ca.mtimes(Dt[2], cc).T)
+            th = torso_rows(Dt, cc)
             tau1, dtau1 = ankle(phi, phid, phidd, th, robot)   # (1 x K+1), (3 x K+1)
             jac_nodes = sum(ca.repmat(dtau1[i, :].T, 1, P) * Dt[i] for i in range(3))
             th_ends = ca.mtimes(ends, cc)
@@ -294,20 +307,10 @@ class FourierTranscription:
             D = p[P_PULSE]
             n_w = PULSE_SAMPLES
             s_w = (D / tf) * ca.DM(np.linspace(0.0, 1.0, n_w))
-            Bw = [ca.horzcat(*unit_basis.terms(s_w, d, lib=ca)) for d in (0, 1, 2)]
-            hx = [S * s_w + ca.mtimes(Bw[0], alpha), S / tf + ca.mtimes(Bw[1], alpha) / tf,
-                  ca.mtimes(Bw[2], alpha) / tf ** 2]
-            hz = [ca.mtimes(Bw[0], beta), ca.mtimes(Bw[1], beta) / tf,
-                  ca.mtimes(Bw[2], beta) / tf ** 2]
-            (wx, wz), (wxd, wzd), (wxdd, wzdd) = swing_foot_state(s_w, S, tf, p[P_BUMP],
-                                                                  p[P_TDK])
-            ik_w = leg_ik_function().map(n_w)
-            phi_w, phid_w, phidd_w, _ = ik_w(row(hx[0], hz[0]), row(hx[1], hz[1]),
-                                             row(hx[2], hz[2]), row(wx, wz), row(wxd, wzd),
-                                             row(wxdd, wzdd), robot[R_LENGTH])
+            _, _, (phi_w, phid_w, phidd_w, _) = legs_at(
+                s_w, [ca.horzcat(*unit_basis.terms(s_w, d, lib=ca)) for d in (0, 1, 2)])
             T = chebyshev_at(2 * s_w - 1, P)                  # d/ds of T_j(2s - 1): 2^d T^(d)
-            th_w = ca.vertcat(ca.mtimes(T[0], c_torso).T, ca.mtimes(2 * T[1], c_torso).T / tf,
-                              ca.mtimes(4 * T[2], c_torso).T / tf ** 2)
+            th_w = torso_rows([T[0], 2 * T[1] / tf, 4 * T[2] / tf ** 2], c_torso)
             tau_w = node_dynamics_function().map(n_w)(phi_w, phid_w, phidd_w, th_w, robot)[0]
             u_w = tau_w[1:5, :]
             c = ca.mtimes(ca.DM(ACTUATED_RELABEL), du) / D
@@ -323,8 +326,7 @@ class FourierTranscription:
 
         def downstream(c_torso):
             """Torques, costs and constraints for a torso solution (Eqs. 29-39)."""
-            th_sol = ca.vertcat(ca.mtimes(Dt[0], c_torso).T, ca.mtimes(Dt[1], c_torso).T,
-                                ca.mtimes(Dt[2], c_torso).T)
+            th_sol = torso_rows(Dt, c_torso)
             tau, force, q, qd, qdd = dyn(phi, phid, phidd, th_sol, robot)
             lam, du, mom_res, v_trailing = generic_functions()["switch_impulses"](
                 q[:, K], qd[:, K], qd[:, 0], robot)
