@@ -214,6 +214,28 @@ class Plan:
         positive, _ = actuated_work_j(t, ev["tau"], ev["qd"])
         return positive / (model.total_mass * model.gravity * self.spec.stride_m)
 
+    def zero_dynamics_eigenvalue(self) -> float:
+        """(sigma+ / sigma-)^2, sigma the angular momentum about the stance foot (about +y):
+        sigma+ at the step's start, sigma- at its end, just before the strike. The eigenvalue
+        of the step-to-step map of the step's hybrid zero dynamics (Westervelt, Grizzle &
+        Koditschek 2003): with the outputs held on the plan, the passive ankle's rotation is
+        conservative within the step and the strike scales sigma by sigma+/sigma- (the
+        joint impulses are internal: sigma+ is sigma- taken about the new stance foot, set by
+        the CoM's velocity at touchdown). Below 1 the gait is stable; near 1 a model error
+        drifts the step period for many steps (docs/paper-reproduction.md, the impulses)."""
+        model = self.model or default_model()
+        ev = self.evaluate([0.0, self.period_s])
+        sigma = [float(model.angular_momentum(np.r_[0.0, 0.0, q], np.r_[0.0, 0.0, qd],
+                                              np.zeros(2)))
+                 for q, qd in zip(ev["q"], ev["qd"], strict=True)]
+        return (sigma[0] / sigma[1]) ** 2
+
+    def touchdown_com_velocity_mps(self) -> np.ndarray:
+        """The CoM's velocity (x, z; m/s) at the step's end, just before the strike."""
+        model = self.model or default_model()
+        ev = self.evaluate([self.period_s])
+        return np.asarray(model.com_velocity(ev["q"][0], ev["qd"][0]), float).ravel()
+
     # ------------------------------------------------------------------ export
     def trajectory(self, rate_hz: float = 1000.0) -> dict:
         """Dense sampling: samples as [time][joint] in CHAIN_JOINTS order (URDF conventions)."""
@@ -258,6 +280,8 @@ class Plan:
             d["trajectory"] = self.trajectory(rate_hz)
             d["max_abs_ankle_torque_1khz"] = self.ankle_torque_resampled(1000.0)
             d["peak_demand_nm_1khz"] = self.peak_demand_nm(1000.0)
+            d["zero_dynamics_eigenvalue"] = self.zero_dynamics_eigenvalue()
+            d["touchdown_com_velocity_mps"] = _list(self.touchdown_com_velocity_mps())
         return d
 
     def to_json(self, rate_hz: float = 1000.0) -> str:

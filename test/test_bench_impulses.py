@@ -10,13 +10,15 @@ from biped_controller.app.bench import impulses as bench
 PLAN_ROWS = ("J = J_L + J_H", "J_L (pulse: its coil losses included)", "J_H = W sum du^2", "W",
              "max |du| (N m s)", "CoM height range (cm)",
              "plan: peak demanded torque at 1 kHz (N m)", "  ideal: max |du| / 2 ms (N m)",
-             "plan: pulse lag bound (mrad)", "pulse: its coil losses in J_L",
+             "plan: pulse lag bound (mrad)", "plan: CoM vertical velocity at touchdown",
+             "plan: zero dynamics' eigenvalue (sigma+/sigma-)^2", "pulse: its coil losses in J_L",
              "  of them w |du|^2 / D", "  as a weight on J_H: W' = W + w / D",
              "  ideal plan at W': J", "  ideal plan at W': max |du| (N m s)")
 WALK_ROWS = ("steps walked of 2", "max per-step peak demand (N m)",
              "control periods beyond the limit", "plant substeps at the limit",
              "step period (s), mean", "step period (s), step 2 (the last)",
-             "wall time of the walk (s)")
+             "wall time of the walk (s)", "masses, inertias x1.1: steps walked of 2",
+             "masses, inertias x0.9: steps walked of 2")
 
 
 @pytest.mark.bench

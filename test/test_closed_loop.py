@@ -59,8 +59,8 @@ def test_push_at_mid_step_then_ten_more_steps(plan, impulse_ns, engine):
 
 @pytest.fixture(scope="module")
 def pulse_plan():
-    """The default gait with impulse_model pulse, from a planner of its own (a planner warm
-    starts from its last plan: the session's, or plan_gait's, would plan differently after)."""
+    """The default gait with impulse_model pulse (a Planner of its own: the session's keeps
+    the last plan it made for its tests)."""
     from biped_planner.planner import Planner
 
     p = Planner().plan(GaitSpec(impulse_model="pulse"))

@@ -110,3 +110,30 @@ def test_a_pulse_plan_is_no_warm_start_for_an_ideal_request():
     planner = Planner()
     assert planner.plan(GaitSpec(impulse_model="pulse")).success
     assert planner.plan(GaitSpec()).cost == pytest.approx(11.4238, abs=1e-4)
+
+
+def test_the_zero_dynamics_eigenvalue_predicts_the_closed_loop_step_map(pulse_plan, plan):
+    """Why the pulse gait forgets a model error slowly (docs/paper-reproduction.md): it lands
+    with the CoM nearly level (vz -0.018 m/s against -0.350 m/s for the ideal impulses), so the
+    strike keeps nearly all of the angular momentum about the stance foot: (sigma+/sigma-)^2 =
+    0.967, and the closed loop's step-to-step map (finite differences of the walk, an
+    independent measurement) has its dominant eigenvalue there: 0.9685 (measured 2026-12-24).
+    sigma+ is sigma- about the new stance foot (the joint impulses are internal: ratio 1 to
+    1e-6 measured)."""
+    from biped_controller.app.closed_loop import step_map_eigenvalue
+
+    model = pulse_plan.evaluator().model
+    for p in (pulse_plan, plan):
+        ev = p.evaluate([0.0, p.period_s])
+        (q0, qf), (qd0, qdf) = ev["q"], ev["qd"]
+        about_new_foot = float(model.angular_momentum(np.r_[0, 0, qf], np.r_[0, 0, qdf],
+                                                      model.point(qf, "swing_foot")))
+        after = float(model.angular_momentum(np.r_[0, 0, q0], np.r_[0, 0, qd0], np.zeros(2)))
+        assert about_new_foot == pytest.approx(after, rel=1e-5)
+    assert pulse_plan.touchdown_com_velocity_mps()[1] > -0.05 > -0.3 > \
+        plan.touchdown_com_velocity_mps()[1]
+    assert plan.zero_dynamics_eigenvalue() == pytest.approx(0.518, abs=1e-3)   # 0.5177
+    predicted = pulse_plan.zero_dynamics_eigenvalue()
+    assert predicted == pytest.approx(0.967, abs=3e-3)                         # 0.9673
+    closed_loop, _ = step_map_eigenvalue(pulse_plan)
+    assert closed_loop == pytest.approx(predicted, abs=0.004)                  # 0.0012 apart

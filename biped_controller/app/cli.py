@@ -78,8 +78,12 @@ def _cmd_model(args) -> int:
 
 # ----------------------------------------------------------------------------- plan
 def _cot_text(plan) -> str:
-    """", cost of transport X" of a converged plan (nothing for a failed one)."""
-    return f", cost of transport {plan.cost_of_transport():.4g}" if plan.success else ""
+    """", cost of transport X, zero-dynamics eigenvalue Y" of a converged plan (nothing for a
+    failed one)."""
+    if not plan.success:
+        return ""
+    return (f", cost of transport {plan.cost_of_transport():.4g}, zero-dynamics eigenvalue "
+            f"(sigma+/sigma-)^2 {plan.zero_dynamics_eigenvalue():.3f}")
 
 
 def _spec_from_args(args, robot):

@@ -20,7 +20,9 @@ four actuated chain joints), the CoM height range (cm), the plan's peak demanded
 1 kHz (``plan.peak_demand_nm()``, N m: for ideal impulses the continuous torques only, the
 impulses being no torques), for the ideal impulses the torque that would deliver them over
 :data:`IDEAL_AS_PULSE_S` (max |du| / 2 ms), and the pulse lag bound
-(``plan.pulse_lag_bound_rad()``, mrad). For a pulse, its coil losses inside J_L measured on the
+(``plan.pulse_lag_bound_rad()``, mrad), the CoM's vertical velocity at touchdown and the
+zero dynamics' step-map eigenvalue (sigma+/sigma-)^2 (``plan.zero_dynamics_eigenvalue()``:
+how fast the walk forgets a disturbance). For a pulse, its coil losses inside J_L measured on the
 window (:func:`pulse_coil_losses`) with their ``w |du|^2 / D`` part and, when every w_i is the
 same w, the ideal plan at the weight W' = W + w / D that part and J_H put on sum du^2 together
 (its J and max |du|): the pulse's coil losses act on the impulses as a larger W.
@@ -33,7 +35,9 @@ it), its control periods beyond the effort limit, the plant's substeps at the li
 over the steps; MuJoCo's ideal impulses act as an unlimited 2-timestep pulse, which counts),
 the mean step period of the settled steps (all but the first
 :data:`~biped_controller.app.bench.engines.SETTLING_STEPS`), the last step's period (a drift
-shows between the two) and the walk's wall time.
+shows between the two) and the walk's wall time; and the steps walked of
+min(``steps``, :data:`MISMATCH_STEPS`) with every link's mass and inertia x1.1 and x0.9
+(:data:`MISMATCHES`), the controller's model unchanged.
 
 Then J of each gait over the no-impulse J. With ``plot``, a PNG: per engine (a row), the peak
 demanded torque per step of each gait against the effort limit, with the torque the ideal
@@ -62,6 +66,10 @@ IDEAL_AS_PULSE_S = 0.002
 LOSS_SAMPLES = 2001
 #: The default steps per walk.
 DEFAULT_STEPS = 100
+#: The model errors walked (every link's mass and inertia times the factor), and how many steps
+#: (at most) each walk takes: test_closed_loop's robustness walks.
+MISMATCHES = (1.1, 0.9)
+MISMATCH_STEPS = 20
 #: plan_cold's Planner (made on first use).
 _PLANNER = None
 _LABEL = 58
@@ -75,7 +83,8 @@ class GaitRow:
     name: str
     plan: object                                    #: the Plan
     figures: dict = field(default_factory=dict)     #: the plan's (module docstring)
-    walks: dict = field(default_factory=dict)       #: engine -> LoopResult
+    #: engine -> LoopResult (nominal), (engine, factor) -> LoopResult (MISMATCHES)
+    walks: dict = field(default_factory=dict)
 
 
 def pulse_coil_losses(plan, samples: int = LOSS_SAMPLES) -> tuple[float, float]:
@@ -107,6 +116,8 @@ def _plan_figures(plan) -> dict:
             "com_range_m": plan.com_height_range_m, "peak_demand_nm": plan.peak_demand_nm(),
             "ideal_as_pulse_nm": max_du / IDEAL_AS_PULSE_S if ideal else math.nan,
             "lag_bound_rad": plan.pulse_lag_bound_rad(),
+            "touchdown_com_vz_mps": float(plan.touchdown_com_velocity_mps()[1]),
+            "zero_dynamics_eigenvalue": plan.zero_dynamics_eigenvalue(),
             "pulse_losses": losses if plan.spec.impulse_model == "pulse" else math.nan,
             "pulse_losses_quadratic": quadratic if plan.spec.impulse_model == "pulse"
             else math.nan}
@@ -175,6 +186,10 @@ def bench_impulses(steps: int = DEFAULT_STEPS, out=print, plot=None) -> dict:
     for row in rows:
         for engine in ENGINES:
             row.walks[engine] = run_loop(row.plan, steps, PlantConfig(engine=engine))
+            for f in MISMATCHES:
+                row.walks[engine, f] = run_loop(
+                    row.plan, min(steps, MISMATCH_STEPS),
+                    PlantConfig(engine=engine, mass_factors=(f,) * 5, inertia_factors=(f,) * 5))
     _print_table(rows, steps, out)
     if plot is not None:
         draw_plot(plot, rows, steps)
@@ -221,6 +236,9 @@ def _print_table(rows: list, steps: int, out) -> None:
     plan_row("plan: peak demanded torque at 1 kHz (N m) [1]", "peak_demand_nm", ".2f")
     plan_row(f"  ideal: max |du| / {1e3 * IDEAL_AS_PULSE_S:g} ms (N m)", "ideal_as_pulse_nm", ".1f")
     plan_row("plan: pulse lag bound (mrad)", "lag_bound_rad", ".2f", 1e3)
+    plan_row("plan: CoM vertical velocity at touchdown (m/s)", "touchdown_com_vz_mps", ".3f")
+    plan_row("plan: zero dynamics' eigenvalue (sigma+/sigma-)^2 [4]",
+             "zero_dynamics_eigenvalue", ".3f")
     plan_row("pulse: its coil losses in J_L [2]", "pulse_losses", ".4f")
     plan_row("  of them w |du|^2 / D", "pulse_losses_quadratic", ".4f")
     plan_row("  as a weight on J_H: W' = W + w / D (1/s)", "W_equivalent", ".0f")
@@ -246,11 +264,18 @@ def _print_table(rows: list, steps: int, out) -> None:
              [_f(np.diff([0.0, *w.step_times])[-1] if w.step_times else math.nan, ".4f")
               for w in walks])
         line(f"{engine}: wall time of the walk (s)", [f"{w.wall_time_s:.1f}" for w in walks])
+        for f in MISMATCHES:
+            line(f"{engine}: masses, inertias x{f:g}: steps walked of "
+                 f"{min(steps, MISMATCH_STEPS)}",
+                 [f"{w.steps}" + (" fell" if w.fell else "")
+                  for w in (r.walks[engine, f] for r in rows)])
     for engine in ENGINES:
         for r in rows:
-            w = r.walks[engine]
-            if w.fell:
-                out(f"fell: {r.name}, {engine}, at step {w.steps}: {w.fall_reason}")
+            for key in (engine, *((engine, f) for f in MISMATCHES)):
+                w = r.walks[key]
+                if w.fell:
+                    where = engine if key == engine else f"{engine}, x{key[1]:g}"
+                    out(f"fell: {r.name}, {where}, at step {w.steps}: {w.fall_reason}")
     none = next(r for r in rows if r.name == "no impulse").figures["J"]
     ideal_j = next(r for r in rows if r.name == "ideal").figures["J"]
     out("pulse J vs no-impulse J (J / J of no impulse): "
@@ -274,6 +299,13 @@ def _print_table(rows: list, steps: int, out) -> None:
             "2-timestep pulse, which counts; the no-impulse gait's small impact (its swing "
             "foot lands moving) asks for small du on the swing joints, applied the same way.",
             width=width):
+        out(text)
+    for text in textwrap.wrap(
+            "[4] sigma: the angular momentum about the stance foot, at the step's start over "
+            "its end; the strike keeps it about the new foot (the joint impulses are "
+            "internal), so it is set by the CoM's velocity at touchdown. A gait that lands "
+            "with the CoM level loses little in the strike and forgets a disturbance slowly: "
+            "near 1, a model error drifts the step period.", width=width):
         out(text)
 
 
