@@ -61,6 +61,8 @@ P_KNEE = slice(12 + N_ROBOT, 14 + N_ROBOT)          # the physical knee's limits
 N_PARAMS = 14 + N_ROBOT
 #: impulse_model "pulse" only: one more parameter, the pulse's duration (s)
 P_PULSE = N_PARAMS
+# A bounded zero dynamics (GaitSpec.max_zero_dynamics_eigenvalue > 0) only: one more
+# parameter, the bound, after the pulse's when there is one (FourierTranscription.p_zero_dyn).
 #: impulse_model "pulse": the pulse window [0, pulse_duration_s] is checked at this many
 #: evenly spaced times (both ends included): every 0.25 ms for 5 ms, 0.4 ms for 8 ms.
 PULSE_SAMPLES = 21
@@ -160,13 +162,15 @@ class FourierTranscription:
 
     def __init__(self, modes: int, use_impulse: bool, torso: str,
                  options: PlannerOptions, solver: str = "sqpmethod", progress=None,
-                 impulse_model: str = "ideal"):
+                 impulse_model: str = "ideal", bounded_zero_dynamics: bool = False):
         t0 = time.perf_counter()
         self.options = options
         self.modes, self.use_impulse = modes, use_impulse
         self.impulse_model = impulse_model
         self.pulse = impulse_model == "pulse"
-        self.n_params = N_PARAMS + (1 if self.pulse else 0)
+        self.bounded_zero_dynamics = bounded_zero_dynamics
+        self.p_zero_dyn = N_PARAMS + (1 if self.pulse else 0)
+        self.n_params = self.p_zero_dyn + (1 if bounded_zero_dynamics else 0)
         self.torso, self.solver_name = torso, solver
         self.K = options.nodes
         self.n_cheb = self.K + 3
@@ -324,6 +328,16 @@ class FourierTranscription:
             cons = [("pulse_torque", ca.vec(demand), -limit, limit)]
             return -D * ca.dot(w_coil, m ** 2), r_P, cons, demand
 
+        def zero_dynamics_bound(q, qd):
+            """(sigma+)^2 - bound (sigma-)^2 <= 0: the step-map eigenvalue of the hybrid zero
+            dynamics, (sigma+/sigma-)^2 with sigma the angular momentum about the stance foot
+            at the step's start and end (Plan.zero_dynamics_eigenvalue), at most the bound."""
+            am, z2 = generic_functions()["angular_momentum"], ca.DM.zeros(2)
+            sigma = [am(ca.vertcat(z2, q[:, k]), ca.vertcat(z2, qd[:, k]), z2, robot)
+                     for k in (0, K)]
+            return ("zero_dynamics", sigma[0] ** 2 - p[self.p_zero_dyn] * sigma[1] ** 2,
+                    -inf, 0.0)
+
         def downstream(c_torso):
             """Torques, costs and constraints for a torso solution (Eqs. 29-39)."""
             th_sol = torso_rows(Dt, c_torso)
@@ -355,6 +369,8 @@ class FourierTranscription:
                 ("impulse_friction_fwd", lam[0] - mu * lam[1], -inf, 0.0),
                 ("impulse_friction_back", -lam[0] - mu * lam[1], -inf, 0.0),
             ] + pulse_cons
+            if self.bounded_zero_dynamics:
+                cons.append(zero_dynamics_bound(q, qd))
             return dict(tau=tau, force=force, q=q, qd=qd, qdd=qdd, lam=lam, du=du, mom_res=mom_res,
                         v_trailing=v_trailing, J_L=J_L, J_H=ca.sumsqr(r_H), r=r_all, cons=cons,
                         pulse_torque=pulse_torque)
@@ -433,6 +449,8 @@ class FourierTranscription:
             structure = (self.modes, self.use_impulse, self.torso)
             if self.pulse:                              # (ideal keeps its cached solvers)
                 structure += ("pulse", PULSE_SAMPLES, PULSE_LIMIT_MARGIN)
+            if self.bounded_zero_dynamics:
+                structure += ("zero_dynamics",)
             key = manifest_key("fourier", self.solver_name, repr(structure), repr(opt))
             groups = cached_groups(key, symbolic, progress=progress)
         self.compiled = groups is not None
@@ -516,6 +534,8 @@ class FourierTranscription:
         p[P_ROBOT.start:N_PARAMS] = robot_parameters(model)
         if self.pulse:
             p[P_PULSE] = spec.pulse_duration_s
+        if self.bounded_zero_dynamics:
+            p[self.p_zero_dyn] = spec.max_zero_dynamics_eigenvalue
         return p
 
     def bounds(self, p) -> tuple[np.ndarray, np.ndarray]:

@@ -129,6 +129,9 @@ class GaitSpec:
                                           "step's start, within the effort limit)",
                                  choices=IMPULSE_MODELS)
     pulse_duration_s: float = setting(0.008, "pulse: the switch impulses' duration (s)", gt=0)
+    max_zero_dynamics_eigenvalue: float = setting(
+        0.0, "bound on the step-map eigenvalue of the zero dynamics, (sigma+/sigma-)^2 (a "
+             "stability margin: smaller forgets disturbances faster); 0: no bound", ge=0)
     request_id: str = ""
 
     def validated(self, robot: RobotParams) -> "GaitSpec":
@@ -157,6 +160,10 @@ class GaitSpec:
                                     "(fourier-sqp, fourier-ipopt), not by collocation")
             checks.number("pulse_duration_s", self.pulse_duration_s,
                           le=MAX_PULSE_FRACTION * self.period_s, error=GaitSpecError)
+        if self.max_zero_dynamics_eigenvalue > 0 and self.method == "collocation":
+            raise GaitSpecError("max_zero_dynamics_eigenvalue: a bound is planned by the "
+                                "Fourier methods (fourier-sqp, fourier-ipopt), not by "
+                                "collocation")
         return self
 
     #: The dimensions of the robot-dependent fields (:mod:`.model.scales`).

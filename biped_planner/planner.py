@@ -75,12 +75,15 @@ class Planner:
     @staticmethod
     def structure(spec: GaitSpec) -> tuple:
         """The problem structure that serves ``spec`` (what one build is for): modes, impulse
-        on/off, torso mode and solver; a collocation request needs its Fourier structure and
-        the collocation NLP."""
+        on/off, torso mode and solver, then the impulse model when not ideal and whether the
+        zero dynamics are bounded; a collocation request needs its Fourier structure and the
+        collocation NLP."""
         solver = "ipopt" if spec.method == "fourier-ipopt" else "sqpmethod"
         key = (spec.modes, spec.use_impulse, spec.torso, solver)
         if spec.impulse_model != "ideal":
             key += (spec.impulse_model,)
+        if spec.max_zero_dynamics_eigenvalue > 0:
+            key += ("zero_dynamics",)
         return ("collocation", spec.use_impulse, key) if spec.method == "collocation" else key
 
     def is_built(self, spec: GaitSpec) -> bool:
@@ -128,7 +131,8 @@ class Planner:
             t0 = time.perf_counter()
             tr = FourierTranscription(spec.modes, spec.use_impulse, spec.torso, self.options,
                                       structure[3], progress=self.progress,
-                                      impulse_model=spec.impulse_model)
+                                      impulse_model=spec.impulse_model,
+                                      bounded_zero_dynamics="zero_dynamics" in structure)
             with Planner._shared_lock:
                 shared[key] = tr
             return tr, time.perf_counter() - t0

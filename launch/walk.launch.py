@@ -6,6 +6,7 @@
                                                 [record:=false] [bag:=DIR] [namespace:=/robot1]
                                                 [pace:=realtime|fast] [engine:=exact|mujoco]
                                                 [impulse_model:=ideal|pulse]
+                                                [max_zero_dynamics_eigenvalue:=0.0]
     ros2 launch biped_locomotion walk.launch.py --show-args     # each argument described
 
 The arguments' defaults and descriptions come from the settings the nodes declare their
@@ -18,6 +19,8 @@ fast as the processes go (the same walk). engine (default exact): the plant's en
 project's exact hybrid model or MuJoCo (``engine:=mujoco``). impulse_model (default ideal): the
 planner's switch impulses, in zero time or as torque pulses within the effort limit
 (``impulse_model:=pulse``; the pulse's duration: the robot's default).
+max_zero_dynamics_eigenvalue (default 0: no bound): the planner's stability margin, a bound on
+(sigma+/sigma-)^2 (docs/planner.md; 0.6 makes the pulse gait walk with +-10 % of mass).
 state_publisher_node publishes the robot's TF (/tf, /tf_static) from the plant's joint states,
 contact and /robot_description, for RViz's RobotModel and Foxglove's 3D panel. With record
 (the default: ``record:=false`` turns it off) recorder_node writes every topic of the robot to
@@ -82,6 +85,7 @@ ARGUMENTS = (
     _from_setting("pace", PlantNodeSettings),
     _from_setting("engine", PlantConfig),
     _from_setting("impulse_model", GaitSpec),
+    _from_setting("max_zero_dynamics_eigenvalue", GaitSpec),
 )
 
 
@@ -97,7 +101,9 @@ def _nodes(context):
     factors = [float(value["mass_scale"])] * 5
     nodes = [
         Node(executable="planner_node", name="planner",
-             parameters=[{**robot, **gait, "impulse_model": value["impulse_model"]}], **common),
+             parameters=[{**robot, **gait, "impulse_model": value["impulse_model"],
+                          "max_zero_dynamics_eigenvalue":
+                          float(value["max_zero_dynamics_eigenvalue"])}], **common),
         Node(executable="controller_node", name="controller",
              parameters=[{**robot, "mode": value["mode"]}], **common),
         Node(executable="plant_node", name="plant", parameters=[{

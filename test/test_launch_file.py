@@ -151,6 +151,7 @@ def test_launch_engine_reaches_the_plant(monkeypatch, tmp_path, ros):
     assert plant.kwargs["parameters"][0]["engine"] == "mujoco"
     planner = next(n for n in nodes if n.kwargs["executable"] == "planner_node")
     assert planner.kwargs["parameters"][0]["impulse_model"] == "pulse"
+    assert planner.kwargs["parameters"][0]["max_zero_dynamics_eigenvalue"] == 0.0
     _check_parameters(nodes, ros, tmp_path, monkeypatch)
     node = PlantNode(context=ros.context, parameter_overrides=[
         Parameter(k, value=v) for k, v in plant.kwargs["parameters"][0].items()])

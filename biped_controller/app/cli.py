@@ -96,7 +96,8 @@ def _spec_from_args(args, robot):
     return GaitSpec.for_robot(robot).replace(
         **{k: v for k, v in given.items() if v is not None}, use_impulse=not args.no_impulse,
         modes=args.modes, method=args.method, torso=args.torso,
-        impulse_model=args.impulse_model)
+        impulse_model=args.impulse_model,
+        max_zero_dynamics_eigenvalue=args.max_zero_dynamics_eigenvalue)
 
 
 def _planner_from_args(args):
@@ -166,7 +167,8 @@ def _add_robot_argument(p):
 
 
 def _add_impulse_arguments(p):
-    """--impulse-model and --pulse-duration (GaitSpec's; the duration's default: the robot's)."""
+    """--impulse-model, --pulse-duration (GaitSpec's; the duration's default: the robot's) and
+    --max-zero-dynamics-eigenvalue."""
     d = GaitSpec()
     p.add_argument("--impulse-model", default=d.impulse_model, choices=IMPULSE_MODELS,
                    help="the switch impulses: ideal (zero time, the paper's) or pulse (torque "
@@ -174,6 +176,10 @@ def _add_impulse_arguments(p):
     p.add_argument("--pulse-duration", type=float, metavar="S",
                    help=f"pulse: the impulses' duration D (s; default: the robot's; Table 1: "
                         f"{d.pulse_duration_s})")
+    p.add_argument("--max-zero-dynamics-eigenvalue", type=float, metavar="L",
+                   default=d.max_zero_dynamics_eigenvalue,
+                   help="bound on (sigma+/sigma-)^2, the step-map eigenvalue of the zero "
+                        "dynamics: a stability margin (docs/planner.md; default 0: no bound)")
 
 
 def _add_gait_arguments(p):
@@ -306,7 +312,8 @@ def _cmd_demo(args) -> int:
                      domain_id=args.domain_id, robot=args.robot, namespace=args.namespace,
                      pace=args.pace, engine=args.engine, impulse_model=args.impulse_model,
                      pulse_duration_s=(gait.pulse_duration_s if args.pulse_duration is None
-                                       else args.pulse_duration))
+                                       else args.pulse_duration),
+                     max_zero_dynamics_eigenvalue=args.max_zero_dynamics_eigenvalue)
     cfg.validated(robot)                             # bad input: exit 2 before anything starts
     if args.json:                                    # the results must not be lost at the end
         check_output_file("json", args.json)

@@ -99,6 +99,7 @@ class DemoConfig:
     period_s: float = GaitSpec.period_s
     impulse_model: str = GaitSpec.impulse_model   # the planner's: ideal or pulse
     pulse_duration_s: float = GaitSpec.pulse_duration_s
+    max_zero_dynamics_eigenvalue: float = GaitSpec.max_zero_dynamics_eigenvalue   # 0: no bound
     mass_factors: tuple = (1.0,) * 5          # per chain link, on mass and inertia
     push_ns: float = 0.0
     push_time_s: float | None = None          # None: the middle of the 5th step
@@ -127,8 +128,9 @@ class DemoConfig:
         leg_length_m = robot.leg_length_m
         checks.integer("steps", self.steps, ge=1, le=MAX_STEPS)
         GaitSpec(stride_m=self.stride_m, period_s=self.period_s,
-                 impulse_model=self.impulse_model,
-                 pulse_duration_s=self.pulse_duration_s).validated(robot)
+                 impulse_model=self.impulse_model, pulse_duration_s=self.pulse_duration_s,
+                 max_zero_dynamics_eigenvalue=self.max_zero_dynamics_eigenvalue
+                 ).validated(robot)
         checks.numbers("mass_factors", self.mass_factors, length=5, gt=0)
         checks.number("push_ns", self.push_ns)
         if self.push_time_s is not None:
@@ -356,6 +358,8 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
             Parameter("period_s", value=float(cfg.period_s)),
             Parameter("impulse_model", value=str(cfg.impulse_model)),
             Parameter("pulse_duration_s", value=float(cfg.pulse_duration_s)),
+            Parameter("max_zero_dynamics_eigenvalue",
+                      value=float(cfg.max_zero_dynamics_eigenvalue)),
             Parameter("plan_at_startup", value=False)])
         # (the controller stamps with the state it answers, its timers are wall)
         controller = ControllerNode(context=context, cli_args=remaps, parameter_overrides=robot + [
@@ -431,6 +435,8 @@ def _walk(cfg: DemoConfig, context, stop_requested: threading.Event, progress):
                                           period_s=float(cfg.period_s),
                                           impulse_model=str(cfg.impulse_model),
                                           pulse_duration_s=float(cfg.pulse_duration_s),
+                                          max_zero_dynamics_eigenvalue=float(
+                                              cfg.max_zero_dynamics_eigenvalue),
                                           request_id=f"replan-S{cfg.replan_stride_m}")
                         request_pub.publish(req)
                         replanned = True
@@ -554,7 +560,8 @@ def _summary(cfg: DemoConfig, planner, controller, plant, demo_sent, wall_s: flo
                    "push_time_s": cfg.push_time if cfg.push_ns else None, "mode": cfg.mode,
                    "pace": cfg.pace, "engine": cfg.engine,
                    "impulse_model": cfg.impulse_model,
-                   "pulse_duration_s": cfg.pulse_duration_s},
+                   "pulse_duration_s": cfg.pulse_duration_s,
+                   "max_zero_dynamics_eigenvalue": cfg.max_zero_dynamics_eigenvalue},
     }
 
 

@@ -32,7 +32,8 @@ from biped_planner.trajectory import SwingPath
 #: Sampling rate (Hz) of the trajectory a GaitPlan carries (the planner node's default).
 TRAJECTORY_RATE_HZ = 200.0
 SPEC_FIELDS = ("stride_m", "period_s", "impulse_weight", "use_impulse", "modes", "swing_height_m",
-               "touchdown_speed_mps", "method", "torso", "impulse_model", "pulse_duration_s")
+               "touchdown_speed_mps", "method", "torso", "impulse_model", "pulse_duration_s",
+               "max_zero_dynamics_eigenvalue")
 #: GaitRequest's wire default of each robot-dependent field (the fields a robot file's
 #: ``default_gait`` may give), meaning "the planner's default for its robot": 0.0 where a
 #: value must be > 0, -1.0 where 0 means something (no impulse cost, a tangential

@@ -31,6 +31,7 @@ string method
 string torso
 string impulse_model              # ideal | pulse
 float64 pulse_duration_s          # pulse: the switch impulses' duration (s)
+float64 max_zero_dynamics_eigenvalue  # the request's bound on (sigma+/sigma-)^2 (0: none)
 
 # Fourier coefficients of the waist trajectory (alpha: x, beta: z), length 3N+1
 float64[] alpha

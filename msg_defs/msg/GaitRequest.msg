@@ -28,3 +28,4 @@ string method "fourier-sqp"       # fourier-sqp | fourier-ipopt | collocation
 string torso "exact"              # exact | linear (the paper's Eq. 27)
 string impulse_model "ideal"      # ideal: the switch impulses act in zero time (the paper); pulse: torque pulses du/pulse_duration_s at the step's start, within the effort limit at every instant
 float64 pulse_duration_s 0.0      # pulse: the impulses' duration (s); 0.0 = the planner's default (8 ms for Table 1)
+float64 max_zero_dynamics_eigenvalue 0.0  # bound on (sigma+/sigma-)^2, the step-map eigenvalue of the zero dynamics (sigma: angular momentum about the stance foot after/before the strike); smaller forgets disturbances faster; 0.0 = no bound

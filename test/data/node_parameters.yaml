@@ -43,6 +43,7 @@ planner:
   impulse_weight: double
   markers_rate_hz: double
   max_iter: integer
+  max_zero_dynamics_eigenvalue: double
   method: string
   min_ground_impulse: double
   modes: integer

@@ -1,7 +1,7 @@
 """``biped bench impulses``: the switch impulses an ideal model asks for against those real
 motors can deliver, side by side in one run (issue 15).
 
-Five gaits of the default request (S = 0.2 m, t_f = 0.6 s, W = 10), in column order
+Six gaits of the default request (S = 0.2 m, t_f = 0.6 s, W = 10), in column order
 (:data:`GAITS`), each planned from the default guess (:func:`plan_cold`: not warm-started from
 the plan before, so no figure depends on the order, and ``plan_gait``'s own last plan is left
 alone):
@@ -11,7 +11,9 @@ alone):
   terms; the swing foot lands moving, so a small impact remains: docs/paper-reproduction.md);
 * ``pulse 5 ms``, ``pulse 8 ms`` (the default pulse), ``pulse 10 ms``: the impulses delivered as
   a constant torque pulse du / D over the step's first D seconds, within the effort limit
-  (``impulse_model="pulse"``, ``pulse_duration_s=D``).
+  (``impulse_model="pulse"``, ``pulse_duration_s=D``);
+* ``pulse bounded``: the 8 ms pulse with the zero dynamics' step-map eigenvalue bounded,
+  (sigma+/sigma-)^2 <= :data:`ROBUST_BOUND` (``max_zero_dynamics_eigenvalue``).
 
 Per gait, the plan's figures: J = J_L + J_H (``plan.cost``), J_L (``cost_continuous``,
 sum_i w_i int u_i^2 dt with w_i = R/K_T^2: with a pulse it includes the pulse's coil losses),
@@ -23,9 +25,10 @@ impulses being no torques), for the ideal impulses the torque that would deliver
 (``plan.pulse_lag_bound_rad()``, mrad), the CoM's vertical velocity at touchdown and the
 zero dynamics' step-map eigenvalue (sigma+/sigma-)^2 (``plan.zero_dynamics_eigenvalue()``:
 how fast the walk forgets a disturbance). For a pulse, its coil losses inside J_L measured on the
-window (:func:`pulse_coil_losses`) with their ``w |du|^2 / D`` part and, when every w_i is the
-same w, the ideal plan at the weight W' = W + w / D that part and J_H put on sum du^2 together
-(its J and max |du|): the pulse's coil losses act on the impulses as a larger W.
+window (:func:`pulse_coil_losses`) with their ``w |du|^2 / D`` part and, for an unbounded pulse
+when every w_i is the same w, the ideal plan at the weight W' = W + w / D that part and J_H put
+on sum du^2 together (its J and max |du|): the pulse's coil losses act on the impulses as a
+larger W.
 
 Then each gait walks ``steps`` steps from the plan's start in each engine
 (:func:`~biped_controller.app.closed_loop.run_loop` with ``PlantConfig(engine=...)``, 1 kHz
@@ -54,12 +57,19 @@ import numpy as np
 
 from biped_controller.app.bench.engines import ENGINES, SETTLING_STEPS, machine_line
 
+#: The bound on the zero dynamics' eigenvalue of the "pulse bounded" gait. Measured 2026-12-24
+#: (the 8 ms pulse, 20 steps, x1.1, x0.9 and five seeded per-link draws of mass and inertia):
+#: 0.6 walks all of them in both engines, 0.7 falls at x1.1 (step 6 exact, 9 MuJoCo), 0.8 at
+#: x1.1 (step 3), 0.9 at x1.1, x0.9 and three of the draws (test_zero_dynamics).
+ROBUST_BOUND = 0.6
 #: The gaits compared, in column order: (column name, GaitSpec changes from the default).
 GAITS = (("ideal", {}),
          ("no impulse", {"use_impulse": False}),
          ("pulse 5 ms", {"impulse_model": "pulse", "pulse_duration_s": 0.005}),
          ("pulse 8 ms", {"impulse_model": "pulse"}),
-         ("pulse 10 ms", {"impulse_model": "pulse", "pulse_duration_s": 0.010}))
+         ("pulse 10 ms", {"impulse_model": "pulse", "pulse_duration_s": 0.010}),
+         ("pulse bounded", {"impulse_model": "pulse",
+                            "max_zero_dynamics_eigenvalue": ROBUST_BOUND}))
 #: The duration (s) over which the ideal impulses' torque is shown: max |du| / this.
 IDEAL_AS_PULSE_S = 0.002
 #: Points on [0, D] on which a pulse's coil losses are measured (trapezoid).
@@ -73,7 +83,7 @@ MISMATCH_STEPS = 20
 #: plan_cold's Planner (made on first use).
 _PLANNER = None
 _LABEL = 58
-_COLUMN = 13
+_COLUMN = 15
 
 
 @dataclass
@@ -124,10 +134,11 @@ def _plan_figures(plan) -> dict:
 
 
 def _equivalent_weight(plan) -> float | None:
-    """W + w / D when every R/K_T^2 of the plan's robot is the same w (a pulse); else None."""
+    """W + w / D when every R/K_T^2 of the plan's robot is the same w (an unbounded pulse:
+    the ideal plan at W' has no bound either); else None."""
     from biped_planner.model.dynamics import default_model
 
-    if plan.spec.impulse_model != "pulse":
+    if plan.spec.impulse_model != "pulse" or plan.spec.max_zero_dynamics_eigenvalue > 0:
         return None
     w = np.asarray((plan.model or default_model()).r_over_kt2, float)
     if not np.allclose(w, w[0]):
@@ -157,7 +168,7 @@ def settled_period_s(result) -> float:
 
 
 def bench_impulses(steps: int = DEFAULT_STEPS, out=print, plot=None) -> dict:
-    """Plan the five gaits, walk each ``steps`` steps in each engine and print the table
+    """Plan the gaits (GAITS), walk each ``steps`` steps in each engine and print the table
     (module docstring) with ``out``; with ``plot`` (a .png path), draw the figure there.
     Returns {"gaits": [GaitRow], "steps": steps}."""
     from biped_controller.app.closed_loop import run_loop
@@ -209,7 +220,7 @@ def _print_table(rows: list, steps: int, out) -> None:
     limit = (rows[0].plan.model or default_model()).effort_limit
     width = _LABEL + _COLUMN * len(rows)
     out("Impulses real motors can deliver: the default gait (S = 0.2 m, t_f = 0.6 s, W = 10) "
-        f"planned five ways, each walked {steps} steps in both engines (1 kHz control)")
+        f"planned six ways, each walked {steps} steps in both engines (1 kHz control)")
     out(machine_line())
     out(f"command: biped bench impulses --steps {steps}")
     for text in textwrap.wrap(
@@ -324,7 +335,8 @@ def draw_plot(path, rows: list, steps: int) -> Path:
     FigureCanvasAgg(fig)
     axes = fig.subplots(len(ENGINES), 2, sharex=True, sharey="col")
     colors = dict(zip([r.name for r in rows],
-                      ("tab:blue", "tab:gray", "tab:green", "tab:orange", "tab:red"),
+                      ("tab:blue", "tab:gray", "tab:green", "tab:orange", "tab:red",
+                       "tab:purple"),
                       strict=True))
     ideal = next(r for r in rows if r.name == "ideal")
     for (torque, period), engine in zip(axes, ENGINES, strict=True):
