@@ -2,7 +2,9 @@
 
 Fig. 4: the optimal step without impulsive force (``use_impulse=False``); Fig. 5: with it
 (default W = 10); Fig. 6: the waist trajectory with W as a parameter. ``summary.csv`` /
-``summary.md`` list W, J, J_L, J_H and the CoM height range for each W.
+``summary.md`` list W, J, J_L, J_H, the CoM height range, the impulses' norm and the zero
+dynamics' step-map eigenvalue (sigma+/sigma-)^2 (``Plan.zero_dynamics_eigenvalue``: how fast
+the gait forgets a disturbance; near 1 at large W, where the kick vanishes) for each W.
 Small W has several local minima (measured): each W is solved from the default guess and
 warm-started from its neighbours' optima, and the lowest converged cost is kept.
 """
@@ -78,6 +80,7 @@ def make_figures(out_dir, planner: Planner | None = None, weights=DEFAULT_WEIGHT
              "J_L": p.cost_continuous, "J_H": p.cost_impulse,
              "com_height_range_m": p.com_height_range_m,
              "impulse_norm_nms": math.sqrt(sum(float(x) ** 2 for x in p.impulse_torques)),
+             "zero_dynamics_eigenvalue": p.zero_dynamics_eigenvalue() if p.success else math.nan,
              "iterations": p.iterations, "solve_time_s": p.solve_time_s} for p in plans]
     rows_extra = [("no impulse (Fig. 4)", no_impulse), ("W = 10 (Fig. 5)", with_impulse)]
     table = io.StringIO(newline="")
@@ -85,16 +88,17 @@ def make_figures(out_dir, planner: Planner | None = None, weights=DEFAULT_WEIGHT
     writer.writeheader()
     writer.writerows(rows)
     write_text_atomic(out / "summary.csv", table.getvalue())
-    lines = ["| W | converged | J | J_L | J_H | CoM height range (cm) | impulse norm (N m s) |",
-             "|---:|:---:|---:|---:|---:|---:|---:|"]
+    lines = ["| W | converged | J | J_L | J_H | CoM height range (cm) | impulse norm (N m s) "
+             "| (σ⁺/σ⁻)² |", "|---:|:---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(f"| {r['W']:g} | {'yes' if r['success'] else 'no'} | {r['J']:.4f} | "
                      f"{r['J_L']:.4f} | {r['J_H']:.4f} | {r['com_height_range_m'] * 100:.2f} | "
-                     f"{r['impulse_norm_nms']:.4f} |")
-    lines += ["", "| case | J | J_L | J_H | CoM height range (cm) |", "|---|---:|---:|---:|---:|"]
+                     f"{r['impulse_norm_nms']:.4f} | {r['zero_dynamics_eigenvalue']:.3f} |")
+    lines += ["", "| case | J | J_L | J_H | CoM height range (cm) | (σ⁺/σ⁻)² |",
+              "|---|---:|---:|---:|---:|---:|"]
     for name, p in rows_extra:
         lines.append(f"| {name} | {p.cost:.4f} | {p.cost_continuous:.4f} | {p.cost_impulse:.4f} | "
-                     f"{p.com_height_range_m * 100:.2f} |")
+                     f"{p.com_height_range_m * 100:.2f} | {p.zero_dynamics_eigenvalue():.3f} |")
     write_text_atomic(out / "summary.md", "\n".join(lines) + "\n")
     files["summary_md"], files["summary_csv"] = out / "summary.md", out / "summary.csv"
     return {"files": files, "rows": rows, "no_impulse": no_impulse, "with_impulse": with_impulse}

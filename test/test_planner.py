@@ -316,14 +316,19 @@ def test_only_the_odd_sine_terms_kick(planner, plan):
 
 
 def test_impulse_weight_trend_of_the_com_height(planner):
-    """The paper's claim: large W -> CoM height almost constant; small W -> vaulting."""
-    ranges = {}
+    """The paper's claim: large W -> CoM height almost constant; small W -> vaulting. And what
+    it costs in stability: the zero dynamics' step-map eigenvalue rises with W (measured 0.231,
+    0.337, 0.969: the kick redirects the CoM downward into the new leg at the strike, and
+    without it the strike keeps almost all the momentum)."""
+    ranges, eigenvalues = {}, {}
     for W in (0.01, 1.0, 100.0):
         p = planner.plan(GaitSpec(impulse_weight=W), use_last=False)
         assert p.success, p.message
         ranges[W] = p.com_height_range_m
+        eigenvalues[W] = p.zero_dynamics_eigenvalue()
     assert ranges[0.01] > ranges[1.0] > ranges[100.0]
     assert ranges[0.01] > 3 * ranges[100.0]
+    assert eigenvalues[0.01] < eigenvalues[1.0] < 0.5 < 0.9 < eigenvalues[100.0] < 1.0
 
 
 def test_swing_path_lands_moving_down_at_the_requested_speed():
@@ -385,3 +390,27 @@ def test_the_plans_joint_work_is_its_energy_change(plan):
     assert positive > max(net, 0.0)
     cot = plan.cost_of_transport(4000.0)
     assert cot == pytest.approx(positive / (m.total_mass * m.gravity * plan.spec.stride_m))
+
+
+def test_biped_figures_writes_the_paper_figures_and_the_w_table(tmp_path):
+    """`biped figures` on three weights: Figs. 4-6 as PNGs, and the W table (md and csv) with
+    the golden J at W = 10, J rising with W (as the optimum must: J = min J_L + W H) and the
+    zero dynamics' eigenvalue rising with it (0.337, 0.518, 0.969 measured)."""
+    import csv
+
+    from biped_controller.app import cli
+
+    out = tmp_path / "figs"
+    assert cli.main(["figures", "--out", str(out), "--weights", "1,10,100"]) == 0
+    for name in ("fig4_without_impulse.png", "fig5_with_impulse.png", "fig6_waist_vs_W.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    with open(out / "summary.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [float(r["W"]) for r in rows] == [1.0, 10.0, 100.0]
+    assert all(r["success"] == "True" for r in rows)
+    J = [float(r["J"]) for r in rows]
+    eig = [float(r["zero_dynamics_eigenvalue"]) for r in rows]
+    assert J[1] == pytest.approx(11.4238, abs=1e-4) and J[0] < J[1] < J[2]
+    assert eig[0] < eig[1] < eig[2] < 1.0
+    table = (out / "summary.md").read_text()
+    assert "| 10 | yes | 11.4238 |" in table and "(σ⁺/σ⁻)²" in table
