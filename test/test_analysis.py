@@ -276,7 +276,7 @@ def test_steps_strides_and_tracking(run, report):
 
 def test_costs_against_the_plan(run, report):
     plan, _, _ = run
-    rep, _ = report
+    rep, out = report
     c, e = rep["costs"], rep["energy"]
     assert c["complete_steps"] == STEPS and "/biped/command" in c["effort_source"]
     assert c["plan_J_L"] == pytest.approx(plan.cost_continuous)
@@ -298,6 +298,10 @@ def test_costs_against_the_plan(run, report):
     # measured: the walk's COT 1.4e-4 above the plan's, its distance 1.1e-6 m off
     assert e["cost_of_transport"] == pytest.approx(e["plan_cost_of_transport"], rel=4.5e-4)
     assert e["distance_m"] == pytest.approx(STEPS * plan.spec.stride_m, abs=3.3e-6)
+    # the plan's zero dynamics, evaluated from the bag's GaitPlan (0.5177 for the default gait)
+    assert rep["plans"][-1]["zero_dynamics_eigenvalue"] == pytest.approx(
+        plan.zero_dynamics_eigenvalue(), abs=1e-9)
+    assert "(σ⁺/σ⁻)²" in (out / "report.md").read_text()
 
 
 def test_torque_demand_per_step(run, report):

@@ -139,6 +139,8 @@ class PlanNumbers:
     net_work_per_step_j: float
     cost_of_transport: float
     cost_continuous_resampled: float   #: J_L of the plan resampled at PLAN_RESAMPLE_HZ
+    #: (sigma+/sigma-)^2, the step-map eigenvalue of its zero dynamics (Plan's)
+    zero_dynamics_eigenvalue: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -738,14 +740,16 @@ def _not_evaluable(msg) -> str | None:
 
 
 def _plan_numbers(plan, t, sampled, model) -> PlanNumbers:
-    """Work, COT and J_L of one step of ``plan`` from its state ``sampled`` at times ``t`` (s)."""
+    """Work, COT and J_L of one step of ``plan`` from its state ``sampled`` at times ``t`` (s),
+    and its zero dynamics' eigenvalue."""
     tau = sampled["tau"][:, _ACTUATED_COLUMNS]
     work, net = actuated_work_j(t, sampled["tau"], sampled["qd"])
     jl = float(_trapz((model.r_over_kt2 * tau ** 2).sum(axis=1), t))
     mg = model.total_mass * model.gravity
     return PlanNumbers(positive_work_per_step_j=work, net_work_per_step_j=net,
                        cost_of_transport=work / (mg * plan.spec.stride_m),
-                       cost_continuous_resampled=jl)
+                       cost_continuous_resampled=jl,
+                       zero_dynamics_eigenvalue=plan.zero_dynamics_eigenvalue())
 
 
 def _nanmean(values) -> float:

@@ -250,13 +250,16 @@ def markdown_lines(rep: dict) -> list[str]:
     md += _markdown_costs(rep)
     if rep.get("plans"):
         md += ["## Plans in the bag", "",
-               "| request | success | S (m) | t_f (s) | W | J | J_L | J_H |",
-               "|---|---|---:|---:|---:|---:|---:|---:|"]
+               "| request | success | S (m) | t_f (s) | W | J | J_L | J_H | (σ⁺/σ⁻)² ¹ |",
+               "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
         for p in rep["plans"]:
             md.append(f"| {p['request_id'] or '(none)'} | {p['success']} | "
                       f"{_f(p['stride_m'], 'g')} | {_f(p['period_s'], 'g')} | "
                       f"{_f(p['impulse_weight'], 'g')} | {_f(p['cost'])} | "
-                      f"{_f(p['cost_continuous'])} | {_f(p['cost_impulse'])} |")
+                      f"{_f(p['cost_continuous'])} | {_f(p['cost_impulse'])} | "
+                      f"{_f(p.get('zero_dynamics_eigenvalue'), '.3f')} |")
+        md += ["", "¹ The step-map eigenvalue of the plan's zero dynamics: how fast the walk "
+                   "forgets a disturbance (near 1: slowly; docs/planner.md)."]
         md.append("")
     md += ["## Figures", ""]
     for f in rep["figures"]:
