@@ -28,7 +28,10 @@ def test_the_four_way_table_command_runs(tmp_path, capsys):
     before = plan_gait().cost
     png = tmp_path / "impulses.png"
     assert cli.main(["bench", "impulses", "--steps", "2", "--plot", str(png)]) == 0
-    lines = capsys.readouterr().out.splitlines()
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    # progress on stderr as each plan and walk starts (the 100-step run takes ~1.5 min)
+    assert f"walking pulse bounded ({len(bench.GAITS)} of {len(bench.GAITS)})" in captured.err
     print("\n".join(lines))
     header = next(line for line in lines if line.startswith(" " * bench._LABEL))
     assert [c.strip() for c in header.split("  ") if c.strip()] == [n for n, _ in bench.GAITS]

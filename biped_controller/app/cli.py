@@ -274,7 +274,8 @@ def _cmd_bench(args) -> int:
         from biped_controller.app.bench.impulses import DEFAULT_STEPS, bench_impulses
 
         bench_impulses(steps=args.steps if args.steps is not None else DEFAULT_STEPS, out=say,
-                       plot=args.plot)
+                       plot=args.plot, progress=lambda line: sys.stderr.write(
+                           f"biped bench impulses: {line}\n"))
         return 0
     if args.what == "profile":
         from biped_controller.app.bench.profile import bench_profile

@@ -167,10 +167,11 @@ def settled_period_s(result) -> float:
     return float(durations.mean()) if durations.size else math.nan
 
 
-def bench_impulses(steps: int = DEFAULT_STEPS, out=print, plot=None) -> dict:
+def bench_impulses(steps: int = DEFAULT_STEPS, out=print, plot=None, progress=None) -> dict:
     """Plan the gaits (GAITS), walk each ``steps`` steps in each engine and print the table
-    (module docstring) with ``out``; with ``plot`` (a .png path), draw the figure there.
-    Returns {"gaits": [GaitRow], "steps": steps}."""
+    (module docstring) with ``out``; with ``plot`` (a .png path), draw the figure there;
+    ``progress`` (a callable, or None) gets a line as each plan and walk starts (the run takes
+    about 1.5 min on 2 cores). Returns {"gaits": [GaitRow], "steps": steps}."""
     from biped_controller.app.closed_loop import run_loop
     from biped_controller.sim.config import PlantConfig
     from biped_planner import checks
@@ -182,8 +183,10 @@ def bench_impulses(steps: int = DEFAULT_STEPS, out=print, plot=None) -> dict:
         plot = check_output_file("plot", plot)              # before the work
         if plot.suffix.lower() != ".png":
             raise checks.FieldError(f"plot: must be a .png file, got {str(plot)!r}")
+    say = progress or (lambda line: None)
     rows = []
     for name, changes in GAITS:
+        say(f"planning {name}")
         plan = plan_cold(GaitSpec(**changes))
         if not plan.success:
             raise RuntimeError(f"the {name} gait did not plan: {plan.message}")
@@ -194,7 +197,9 @@ def bench_impulses(steps: int = DEFAULT_STEPS, out=print, plot=None) -> dict:
             ideal = plan_cold(GaitSpec(impulse_weight=weight))
             row.figures["ideal_at_W_equivalent"] = ideal if ideal.success else None
         rows.append(row)
-    for row in rows:
+    for k, row in enumerate(rows, 1):
+        say(f"walking {row.name} ({k} of {len(rows)}): {steps} steps and the model errors "
+            f"in {', '.join(ENGINES)}")
         for engine in ENGINES:
             row.walks[engine] = run_loop(row.plan, steps, PlantConfig(engine=engine))
             for f in MISMATCHES:
