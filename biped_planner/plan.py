@@ -26,6 +26,11 @@ from .model.joints import ACTUATED_JOINTS, CHAIN_JOINTS
 from .model.urdf import shipped_urdf_path
 from .trajectory import SwingPath, WaistBasis, swing_foot_state
 
+#: Above this zero-dynamics eigenvalue a plan is marginally stable (docs/planner.md, "A stability
+#: margin"). Measured 2026-12-24 (20 steps, every link's mass and inertia x1.1 and x0.9): ideal
+#: gaits at 0.52, 0.60, 0.66 walk both, at 0.74 falls at x1.1; the pulse gait bounded to 0.6
+#: walks both, to 0.7 falls at x1.1; unbounded (0.967) falls at both.
+MARGINAL_ZERO_DYNAMICS = 0.65
 TORSO_SCHEME = "chebyshev-rectangular"
 TORSO_SCHEME_DOC = ("absolute torso pitch theta(t) = sum_j c_j T_j(2 t / t_f - 1), degree K+2; "
                     "the ankle equation collocated at the K+1 Chebyshev-Lobatto nodes, with Eq. 28 "
@@ -229,6 +234,18 @@ class Plan:
                                               np.zeros(2)))
                  for q, qd in zip(ev["q"], ev["qd"], strict=True)]
         return (sigma[0] / sigma[1]) ** 2
+
+    def stability_note(self) -> str:
+        """One line when the plan's zero dynamics are marginally stable (eigenvalue above
+        MARGINAL_ZERO_DYNAMICS), naming the remedy; "" otherwise (or for a failed plan)."""
+        if not self.success:
+            return ""
+        eig = self.zero_dynamics_eigenvalue()
+        if eig <= MARGINAL_ZERO_DYNAMICS:
+            return ""
+        return (f"zero dynamics' eigenvalue {eig:.3f} > {MARGINAL_ZERO_DYNAMICS:g}: the walk "
+                f"forgets a disturbance slowly, and a 10 % model error can make it fall; "
+                f"max_zero_dynamics_eigenvalue bounds it (docs/planner.md)")
 
     def touchdown_com_velocity_mps(self) -> np.ndarray:
         """The CoM's velocity (x, z; m/s) at the step's end, just before the strike."""

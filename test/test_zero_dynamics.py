@@ -80,21 +80,44 @@ def test_the_bound_crosses_the_wire_both_ways(bounded):
     assert GaitPlan().max_zero_dynamics_eigenvalue == 0.0     # a plan recorded before: none
 
 
+def test_a_marginal_plan_says_so_and_names_the_remedy(bounded, planner):
+    """Plan.stability_note: a line for the unbounded pulse gait (0.967), none for the ideal
+    gait (0.518) or the bounded one (0.6); `biped plan` prints it."""
+    import subprocess
+    import sys
+
+    pulse = planner.plan(GaitSpec(impulse_model="pulse"))
+    assert "0.967" in pulse.stability_note()
+    assert "max_zero_dynamics_eigenvalue" in pulse.stability_note()
+    assert planner.plan(GaitSpec()).stability_note() == "" == bounded.stability_note()
+    r = subprocess.run([sys.executable, "-m", "biped_controller.app.cli", "plan",
+                        "--impulse-model", "pulse"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "  note: zero dynamics' eigenvalue 0.967" in r.stdout
+
+
 def test_the_planner_node_answers_a_bounded_request_over_the_topic(ros):
     """A GaitRequest with the bound, published to the planner node: the answer keeps it
     (through the wire's plan: the eigenvalue evaluated from the GaitPlan itself) and echoes it;
-    the start-up plan, unbounded, does not."""
+    the start-up plan, unbounded, does not, and the node warns of it on /rosout."""
     import rclpy
     from biped_msgs.msg import GaitPlan, GaitRequest
+    from rcl_interfaces.msg import Log
     from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     from biped_planner.nodes.planner_node import PlannerNode
     from biped_planner.ros.messages import plan_from_msg
     from biped_planner.ros.qos import REQUEST_QOS
 
+    probe = ros.add(rclpy.create_node("probe", context=ros.context))
+    warnings = []
+    probe.create_subscription(
+        Log, "/rosout", lambda m: warnings.append(m.msg) if m.level == Log.WARN else None,
+        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                   durability=DurabilityPolicy.TRANSIENT_LOCAL))
     ros.add(PlannerNode(context=ros.context, parameter_overrides=[
         Parameter("impulse_model", value="pulse")]))
-    probe = ros.add(rclpy.create_node("probe", context=ros.context))
     answers = {}
     probe.create_subscription(GaitPlan, "/biped/gait_response",
                               lambda m: answers.__setitem__(m.request_id, m), REQUEST_QOS)
@@ -110,3 +133,6 @@ def test_the_planner_node_answers_a_bounded_request_over_the_topic(ros):
     startup = answers["startup"]
     assert startup.max_zero_dynamics_eigenvalue == 0.0
     assert plan_from_msg(startup).zero_dynamics_eigenvalue() > 0.9          # 0.967
+    assert ros.spin_until(lambda: any(w.startswith("plan 'startup': zero dynamics' eigenvalue")
+                                      for w in warnings)), warnings
+    assert not any(w.startswith("plan 'bounded'") for w in warnings), warnings

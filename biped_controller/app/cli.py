@@ -131,6 +131,9 @@ def _cmd_plan(args) -> int:
         f"{plan.com_height_range_m * 100:.2f} cm, "
         f"max |ankle torque| {plan.max_abs_ankle_torque:.2g} N m"
         f"{_cot_text(plan)}\n")
+    note = plan.stability_note()
+    if note:
+        sys.stdout.write(f"  note: {note}\n")
     if plan.success and spec.impulse_model == "pulse":
         limit = planner.model.effort_limit
         sys.stdout.write(

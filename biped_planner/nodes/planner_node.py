@@ -349,6 +349,9 @@ class PlannerNode(Node):
             self.get_logger().info(f"plan '{request_id}' in force: S = {spec.stride_m} m, t_f = "
                                    f"{spec.period_s} s, J = {plan.cost:.4g}, "
                                    f"{plan.solve_time_s * 1e3:.0f} ms")
+            note = plan.stability_note()
+            if note:
+                self.get_logger().warning(f"plan '{request_id}': {note}")
         elif not plan.success:
             self.get_logger().warning(f"request '{request_id}': {plan.message}")
 
