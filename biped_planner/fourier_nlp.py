@@ -332,9 +332,8 @@ class FourierTranscription:
             """(sigma+)^2 - bound (sigma-)^2 <= 0: the step-map eigenvalue of the hybrid zero
             dynamics, (sigma+/sigma-)^2 with sigma the angular momentum about the stance foot
             at the step's start and end (Plan.zero_dynamics_eigenvalue), at most the bound."""
-            am, z2 = generic_functions()["angular_momentum"], ca.DM.zeros(2)
-            sigma = [am(ca.vertcat(z2, q[:, k]), ca.vertcat(z2, qd[:, k]), z2, robot)
-                     for k in (0, K)]
+            am = generic_functions()["stance_angular_momentum"]
+            sigma = [am(q[:, k], qd[:, k], robot) for k in (0, K)]
             return ("zero_dynamics", sigma[0] ** 2 - p[self.p_zero_dyn] * sigma[1] ** 2,
                     -inf, 0.0)
 

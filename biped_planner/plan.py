@@ -230,8 +230,7 @@ class Plan:
         drifts the step period for many steps (docs/paper-reproduction.md, the impulses)."""
         model = self.model or default_model()
         ev = self.evaluate([0.0, self.period_s])
-        sigma = [float(model.angular_momentum(np.r_[0.0, 0.0, q], np.r_[0.0, 0.0, qd],
-                                              np.zeros(2)))
+        sigma = [float(model.stance_angular_momentum(q, qd))
                  for q, qd in zip(ev["q"], ev["qd"], strict=True)]
         return (sigma[0] / sigma[1]) ** 2
 

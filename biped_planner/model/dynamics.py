@@ -239,6 +239,9 @@ def generic_functions() -> dict[str, ca.Function]:
     add("com_velocity", [qs, qds], [sub(com_vel_e)])
     add("energy", [qs, qds], [ca.vertcat(sub(kinetic), sub(potential))], ["q", "qd"],
         ["energy"])
+    # the angular momentum about the stance foot (the pinned chain's origin)
+    add("stance_angular_momentum", [qs, qds],
+        [ca.substitute(sub(sigma), P, ca.SX.zeros(2))], ["q", "qd"], ["sigma"])
     swing_pos = sub(points[:, 5])
     add("swing_foot_velocity", [qs, qds], [ca.mtimes(ca.jacobian(swing_pos, qs), qds)])
     add("torso_com_jacobian", [qs], [ca.jacobian(sub(coms[2]), qs)])
@@ -329,7 +332,8 @@ class BipedModel:
     ``mass_matrix(q) (5x5)``, ``bias(q, qd) = h (5)``, ``inverse_dynamics(q, qd, qdd) (5)``,
     ``forward_dynamics(q, qd, u) -> qdd``, ``energy(q, qd) -> [kinetic, potential]``,
     ``ground_reaction(q, qd, qdd) -> F (2)`` (force of the ground on the stance foot),
-    ``angular_momentum(qe, qde, point) (1)``, ``mass_matrix_ext(qe) (7x7)``,
+    ``angular_momentum(qe, qde, point) (1)``, ``stance_angular_momentum(q, qd) (1)`` (about
+    the stance foot), ``mass_matrix_ext(qe) (7x7)``,
     ``swing_foot_jacobian_ext(qe) (2x7)``, ``impact_map(q, qd, du) -> (q+, qd+, Lambda,
     v_trailing, qde+)``, ``switch_impulses(q-, qd-, qd+) -> (Lambda, du, residual,
     v_trailing)`` (the impact map solved for the impulses), ``rk4_step(q, qd, u, dt)``.
