@@ -93,8 +93,9 @@ class GaitRow:
     name: str
     plan: object                                    #: the Plan
     figures: dict = field(default_factory=dict)     #: the plan's (module docstring)
-    #: engine -> LoopResult (nominal), (engine, factor) -> LoopResult (MISMATCHES)
-    walks: dict = field(default_factory=dict)
+    walks: dict = field(default_factory=dict)       #: engine -> LoopResult, nominal
+    #: (engine, factor) -> LoopResult: every link's mass and inertia x factor (MISMATCHES)
+    mismatched: dict = field(default_factory=dict)
 
 
 def pulse_coil_losses(plan, samples: int = LOSS_SAMPLES) -> tuple[float, float]:
@@ -203,7 +204,7 @@ def bench_impulses(steps: int = DEFAULT_STEPS, out=print, plot=None, progress=No
         for engine in ENGINES:
             row.walks[engine] = run_loop(row.plan, steps, PlantConfig(engine=engine))
             for f in MISMATCHES:
-                row.walks[engine, f] = run_loop(
+                row.mismatched[engine, f] = run_loop(
                     row.plan, min(steps, MISMATCH_STEPS),
                     PlantConfig(engine=engine, mass_factors=(f,) * 5, inertia_factors=(f,) * 5))
     _print_table(rows, steps, out)
@@ -284,13 +285,13 @@ def _print_table(rows: list, steps: int, out) -> None:
             line(f"{engine}: masses, inertias x{f:g}: steps walked of "
                  f"{min(steps, MISMATCH_STEPS)}",
                  [f"{w.steps}" + (" fell" if w.fell else "")
-                  for w in (r.walks[engine, f] for r in rows)])
+                  for w in (r.mismatched[engine, f] for r in rows)])
     for engine in ENGINES:
         for r in rows:
-            for key in (engine, *((engine, f) for f in MISMATCHES)):
-                w = r.walks[key]
+            walks = [(engine, r.walks[engine])] + [
+                (f"{engine}, x{f:g}", r.mismatched[engine, f]) for f in MISMATCHES]
+            for where, w in walks:
                 if w.fell:
-                    where = engine if key == engine else f"{engine}, x{key[1]:g}"
                     out(f"fell: {r.name}, {where}, at step {w.steps}: {w.fall_reason}")
     none = next(r for r in rows if r.name == "no impulse").figures["J"]
     ideal_j = next(r for r in rows if r.name == "ideal").figures["J"]
