@@ -50,7 +50,7 @@ from .model.dynamics import (
 )
 from .model.ik import leg_ik_function
 from .model.params import impulse_scale, leg_span2
-from .trajectory import Chebyshev, SwingPath, WaistBasis, swing_foot_state
+from .trajectory import Chebyshev, SwingPath, WaistBasis, chebyshev_terms, swing_foot_state
 
 # NLP parameter vector layout: the request's numbers, the objective scale, then the robot
 P_STRIDE, P_PERIOD, P_W, P_BUMP, P_TDK, P_FSCALE = range(6)
@@ -102,20 +102,6 @@ def _full_state(phi_l, phid_l, phidd_l, th):
 
     return (ca.mtimes(R, full(phi_l, th[0])), ca.mtimes(R, full(phid_l, th[1])),
             ca.mtimes(R, full(phidd_l, th[2])))
-
-
-def chebyshev_at(y, n_coeffs: int) -> list:
-    """[T, T', T''] (each len(y) x n_coeffs): the Chebyshev polynomials T_j and their first two
-    derivatives in y at the points y (a CasADi column), by the three-term recurrences
-    T_{k+1} = 2y T_k - T_{k-1}, T'_{k+1} = 2T_k + 2y T'_k - T'_{k-1},
-    T''_{k+1} = 4T'_k + 2y T''_k - T''_{k-1}."""
-    one, zero = 1 + 0 * y, 0 * y
-    T, T1, T2 = [one, y], [zero, one], [zero, zero]
-    for k in range(1, n_coeffs - 1):
-        T.append(2 * y * T[k] - T[k - 1])
-        T1.append(2 * T[k] + 2 * y * T1[k] - T1[k - 1])
-        T2.append(4 * T1[k] + 2 * y * T2[k] - T2[k - 1])
-    return [ca.horzcat(*m[:n_coeffs]) for m in (T, T1, T2)]
 
 
 def ankle_partials_function() -> ca.Function:
@@ -313,7 +299,7 @@ class FourierTranscription:
             s_w = (D / tf) * ca.DM(np.linspace(0.0, 1.0, n_w))
             _, _, (phi_w, phid_w, phidd_w, _) = legs_at(
                 s_w, [ca.horzcat(*unit_basis.terms(s_w, d, lib=ca)) for d in (0, 1, 2)])
-            T = chebyshev_at(2 * s_w - 1, P)                  # d/ds of T_j(2s - 1): 2^d T^(d)
+            T = [ca.horzcat(*m) for m in chebyshev_terms(2 * s_w - 1, P)]  # d/ds: 2^d T^(d)
             th_w = torso_rows([T[0], 2 * T[1] / tf, 4 * T[2] / tf ** 2], c_torso)
             tau_w = node_dynamics_function().map(n_w)(phi_w, phid_w, phidd_w, th_w, robot)[0]
             u_w = tau_w[1:5, :]

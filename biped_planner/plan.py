@@ -24,7 +24,7 @@ from .model.dynamics import ACTUATED_RELABEL, B_ACT, REL_FROM_ABS, BipedModel, d
 from .model.ik import leg_angles
 from .model.joints import ACTUATED_JOINTS, CHAIN_JOINTS
 from .model.urdf import shipped_urdf_path
-from .trajectory import SwingPath, WaistBasis, swing_foot_state
+from .trajectory import SwingPath, WaistBasis, chebyshev_terms, swing_foot_state
 
 #: Above this zero-dynamics eigenvalue a plan is marginally stable (docs/planner.md, "A stability
 #: margin"). Measured 2026-12-24 (20 steps, every link's mass and inertia x1.1 and x0.9): ideal
@@ -56,11 +56,8 @@ class PlanEvaluator:
         (fx, fz), _, _ = swing_foot_state(s, S, 1.0, a, k)      # positions in s; derivatives by AD
         foot = ca.vertcat(fx, fz)
         legs, _ = leg_angles(hip, foot, model.lengths)
-        u = 2 * s - 1
-        T = [1, u]
-        for _ in range(2, n_torso_coeffs):
-            T.append(2 * u * T[-1] - T[-2])
-        theta = ca.dot(coeffs, ca.vertcat(*T[:n_torso_coeffs]))
+        T, _, _ = chebyshev_terms(2 * s - 1, n_torso_coeffs)   # derivatives in s: by AD
+        theta = ca.dot(coeffs, ca.vertcat(*T))
         phi = ca.vertcat(legs[0], legs[1], theta, legs[2], legs[3])
         q = ca.mtimes(ca.DM(REL_FROM_ABS), phi)
         q_s = ca.jacobian(q, s)

@@ -150,6 +150,21 @@ def _apex(a, k):
 
 
 # ----------------------------------------------------------------------------- Chebyshev
+def chebyshev_terms(y, n_coeffs: int) -> tuple[list, list, list]:
+    """([T_j(y)], [T_j'(y)], [T_j''(y)]) for j < n_coeffs: the Chebyshev polynomials and their
+    first two derivatives in y, by the three-term recurrences T_{k+1} = 2y T_k - T_{k-1},
+    T'_{k+1} = 2T_k + 2y T'_k - T'_{k-1}, T''_{k+1} = 4T'_k + 2y T''_k - T''_{k-1}. y may be a
+    number, an array or a CasADi expression (the planner's NLP and the plan evaluator use it
+    with symbolic times)."""
+    one, zero = 1 + 0 * y, 0 * y
+    T, T1, T2 = [one, y], [zero, one], [zero, zero]
+    for k in range(1, n_coeffs - 1):
+        T.append(2 * y * T[k] - T[k - 1])
+        T1.append(2 * T[k] + 2 * y * T1[k] - T1[k - 1])
+        T2.append(4 * T1[k] + 2 * y * T2[k] - T2[k - 1])
+    return T[:n_coeffs], T1[:n_coeffs], T2[:n_coeffs]
+
+
 class Chebyshev:
     """Chebyshev series on [0, period]: f(t) = sum_j c_j T_j(2 t / period - 1)."""
 
